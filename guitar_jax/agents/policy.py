@@ -1,0 +1,103 @@
+"""The tanh-Gaussian policy shared by SAC, PPO and BC, and its file format.
+
+A policy is a static `PolicyNetwork` (sizes) plus a `PolicyParams` pytree (observation
+normaliser and network weights), so that params vmap over seeds and save as one file.
+"""
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any, Sequence
+
+import flax.serialization
+import flax.struct
+import jax
+import jax.numpy as jnp
+from brax.training.acme import running_statistics
+
+from guitar_jax.nets import mlp, tanh_gaussian_log_prob
+
+MIN_STD = 1e-3
+
+
+@flax.struct.dataclass
+class PolicyParams:
+    """normalizer: running mean/std of observations; network: MLP weights."""
+
+    normalizer: running_statistics.RunningStatisticsState
+    network: Any
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicyNetwork:
+    """Sizes of a tanh-Gaussian policy; every method is pure in its params.
+
+    Attributes:
+      obs_size: observation width.
+      action_size: action width; actions lie in [-1, 1].
+      hidden: hidden layer widths.
+    """
+
+    obs_size: int
+    action_size: int
+    hidden: Sequence[int] = (256, 256)
+
+    @property
+    def module(self):
+        return mlp(self.hidden, 2 * self.action_size)
+
+    def init(self, key: jax.Array) -> PolicyParams:
+        net = self.module.init(key, jnp.zeros((1, self.obs_size)))
+        stats = running_statistics.init_state(jax.ShapeDtypeStruct((self.obs_size,), jnp.float32))
+        return PolicyParams(normalizer=stats, network=net)
+
+    def distribution(self, params: PolicyParams, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """Pre-tanh Gaussian of obs [..., obs] -> (mean, log_std), each [..., act]."""
+        x = running_statistics.normalize(obs, params.normalizer)
+        out = self.module.apply(params.network, x)
+        mean, raw = jnp.split(out, 2, axis=-1)
+        std = jax.nn.softplus(raw) + MIN_STD
+        return mean, jnp.log(std)
+
+    def sample(self, params: PolicyParams, obs: jax.Array, key: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """A stochastic action [..., act] and its log-probability [...]."""
+        mean, log_std = self.distribution(params, obs)
+        pre_tanh = mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
+        return jnp.tanh(pre_tanh), tanh_gaussian_log_prob(pre_tanh, mean, log_std)
+
+    def mode(self, params: PolicyParams, obs: jax.Array) -> jax.Array:
+        """The deterministic action tanh(mean), [..., act]."""
+        return jnp.tanh(self.distribution(params, obs)[0])
+
+    def act(self, params: PolicyParams, obs: jax.Array, key: jax.Array, deterministic: bool = False) -> jax.Array:
+        return self.mode(params, obs) if deterministic else self.sample(params, obs, key)[0]
+
+
+def save_policy(path: str | Path, network: PolicyNetwork, params: PolicyParams, meta: dict | None = None) -> None:
+    """Writes sizes, params and a provenance record to one msgpack file (atomically)."""
+    path = Path(path)
+    payload = {
+        "sizes": json.dumps(dataclasses.asdict(network)),
+        "meta": json.dumps(meta or {}),
+        "params": flax.serialization.to_state_dict(jax.device_get(params)),
+    }
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_bytes(flax.serialization.msgpack_serialize(payload))
+    tmp.replace(path)
+
+
+def load_policy(path: str | Path) -> tuple[PolicyNetwork, PolicyParams, dict]:
+    """Reads a file written by `save_policy`: (network, params, meta)."""
+    path = Path(path)
+    try:
+        payload = flax.serialization.msgpack_restore(path.read_bytes())
+        sizes = json.loads(payload["sizes"])
+        network = PolicyNetwork(sizes["obs_size"], sizes["action_size"], tuple(sizes["hidden"]))
+        template = network.init(jax.random.key(0))
+        params = flax.serialization.from_state_dict(template, payload["params"])
+        meta = json.loads(payload["meta"])
+    except FileNotFoundError:
+        raise
+    except Exception as err:  # msgpack, key or shape errors all mean the same thing to a user
+        raise ValueError(f"{path}: not a readable guitar_jax policy file ({type(err).__name__}: {err})") from err
+    return network, params, meta
