@@ -1,0 +1,24 @@
+"""Datasets: the `.npz` format and its validation, tremble collection, the paper's settings.
+
+    from guitar_jax.data import Dataset, collect, get_dataset
+    ds = get_dataset("ant_long_legs_offline")     # generated once from the shipped policy, cached
+    ds.check_env(env)                             # refuses data of another model
+    qpos, qvel, t = ds.states()[:3]               # for a ResetBuffer
+"""
+
+from guitar_jax.data.collect import collect, load_named_policy, shipped_policies
+from guitar_jax.data.format import Dataset, DatasetError, DatasetMeta, EnvMismatchError
+from guitar_jax.data.settings import SETTINGS, DatasetSetting, get_dataset
+
+__all__ = [
+    "Dataset",
+    "DatasetError",
+    "DatasetMeta",
+    "DatasetSetting",
+    "EnvMismatchError",
+    "SETTINGS",
+    "collect",
+    "get_dataset",
+    "load_named_policy",
+    "shipped_policies",
+]
