@@ -200,3 +200,168 @@ def test_check_env_refuses_other_models():
     ds.check_env(_fake_env(fingerprint="ffff"), same_model=False)
     with pytest.raises(ValueError, match="observation size"):
         ds.check_env(_fake_env(fingerprint="ffff", observation_size=6), same_model=False)
+
+
+# --------------------------------------------------------------------------------- collection
+# One small policy on pointmass; every collect below with (8 envs, 100-step chunks, this network)
+# reuses one compiled chunk function.
+
+N_ENVS, N = 8, 1500
+
+
+@pytest.fixture(scope="module")
+def pm():
+    import jax
+
+    pytest.importorskip("guitar_jax.envs.wrapper", reason="the env layer's TrainEnv has not landed yet")
+    import guitar_jax as gj
+    from guitar_jax.agents.policy import PolicyNetwork
+    from guitar_jax.data import collect
+
+    env = gj.make_env("pointmass")
+    network = PolicyNetwork(env.observation_size, env.action_size, hidden=(16, 16))
+    params = network.init(jax.random.key(3))
+    ds = collect(env, (network, params), N, tremble=0.3, seed=0, num_envs=N_ENVS, policy_name="tiny")
+    return types.SimpleNamespace(env=env, network=network, params=params, ds=ds)
+
+
+def test_collected_dataset_is_whole_episodes(pm):
+    ds, env = pm.ds, pm.env
+    assert N <= len(ds) < N + N_ENVS * env.episode_length
+    assert ds.meta.env == "pointmass" and ds.meta.fingerprint == env.fingerprint and ds.meta.n == len(ds)
+    assert ds.meta.policy == "tiny" and ds.meta.tremble == 0.3 and ds.meta.extra["n_requested"] == N
+    assert ds.goal is not None and ds.goal.shape == (len(ds), env.goal_size)
+    ids = ds.episode_id
+    assert ids[0] == 0 and np.all(np.diff(ids) >= 0) and np.all(np.diff(ids) <= 1)  # contiguous, unique
+    for e in np.unique(ids):
+        rows = np.nonzero(ids == e)[0]
+        np.testing.assert_array_equal(ds.t[rows], np.arange(rows.size))  # from the start distribution
+        assert ds.done[rows[-1]] == 1.0 and not ds.done[rows[:-1]].any()  # recorded whole
+        # within an episode the next row starts where this one ended
+        np.testing.assert_allclose(ds.obs[rows[1:]], ds.next_obs[rows[:-1]], rtol=0, atol=0)
+        assert np.all(ds.goal[rows] == ds.goal[rows[0]])
+    ds.check_env(env)
+
+
+def test_recorded_action_is_the_executed_one(pm):
+    ds = pm.ds
+    mode = np.asarray(pm.network.mode(pm.params, ds.obs))
+    own = ~ds.trembled
+    np.testing.assert_allclose(ds.action[own], mode[own], atol=1e-5)  # deterministic mode
+    assert np.all(np.abs(ds.action[ds.trembled] - mode[ds.trembled]).max(axis=-1) > 1e-3)
+    assert np.all(np.abs(ds.action) <= 1.0)
+
+
+def test_tremble_fraction_matches_p(pm):
+    n, p = len(pm.ds), pm.ds.meta.tremble
+    sigma = np.sqrt(p * (1 - p) / n)
+    assert abs(pm.ds.trembled.mean() - p) < 4 * sigma, (pm.ds.trembled.mean(), p, sigma)
+
+
+def test_states_restore_the_recorded_observations(pm):
+    import jax
+
+    ds, env = pm.ds, pm.env
+    rows = np.arange(0, len(ds), 97)
+    qpos, qvel, t, goal = (np.asarray(x)[rows] for x in ds.states())
+    keys = jax.random.split(jax.random.key(0), rows.size)
+    states = jax.jit(jax.vmap(env.reset_to))(qpos, qvel, t, keys, goal)
+    np.testing.assert_allclose(np.asarray(states.obs), ds.obs[rows], atol=1e-5)
+    np.testing.assert_array_equal(np.asarray(states.info["t"]), ds.t[rows])
+
+
+def test_collection_is_deterministic_for_a_seed(pm):
+    from guitar_jax.data import collect
+
+    again = collect(pm.env, (pm.network, pm.params), N, tremble=0.3, seed=0, num_envs=N_ENVS, policy_name="tiny")
+    for name, value in pm.ds.arrays().items():
+        np.testing.assert_array_equal(value, again.arrays()[name], err_msg=name)
+    other = collect(pm.env, (pm.network, pm.params), N, tremble=0.3, seed=1, num_envs=N_ENVS)
+    assert other.obs.shape[1:] == pm.ds.obs.shape[1:]
+    m = min(len(other), len(pm.ds))
+    assert not np.array_equal(other.obs[:m], pm.ds.obs[:m])
+
+
+def test_random_policy_and_cut_at_max_t(pm):
+    from guitar_jax.data import collect
+
+    ds = collect(pm.env, "random", 200, tremble=0.0, seed=2, num_envs=N_ENVS, max_t=30, chunk_steps=100)
+    assert ds.meta.policy == "random" and ds.meta.extra["max_t"] == 30
+    assert ds.t.max() == 29 and len(ds) >= 200
+    ends = np.nonzero(ds.done)[0]
+    assert ends.size == ds.num_episodes
+    # pointmass never terminates, so every episode is cut at T=30 and marked as a time limit
+    np.testing.assert_array_equal(ds.t[ends], 29)
+    np.testing.assert_array_equal(ds.truncation[ends], 1.0)
+    assert not ds.trembled.any()
+    # uniform actions: mean near 0, spread near 1/sqrt(3)
+    assert abs(ds.action.mean()) < 0.1 and abs(ds.action.std() - 3 ** -0.5) < 0.05
+
+
+def test_collected_dataset_refused_for_another_model(pm, tmp_path):
+    ds, env = pm.ds, pm.env
+    other = types.SimpleNamespace(name="pointmass_heavy", fingerprint="0" * 16, nq=env.nq, nv=env.nv,
+                                  observation_size=env.observation_size, action_size=env.action_size)
+    with pytest.raises(ValueError, match="pointmass_heavy") as err:
+        ds.check_env(other)
+    assert env.fingerprint in str(err.value)
+    # a file whose metadata fingerprint was edited is refused for the real env
+    edited = dataclasses.replace(ds, meta=dataclasses.replace(ds.meta, fingerprint="deadbeefdeadbeef"))
+    back = Dataset.load(edited.save(tmp_path / "edited.npz"))
+    with pytest.raises(EnvMismatchError, match="deadbeefdeadbeef"):
+        back.check_env(env)
+
+
+def test_policy_names_and_settings(pm, tmp_path, monkeypatch):
+    from guitar_jax.agents.policy import save_policy
+    from guitar_jax.data import collection as collect_mod
+    from guitar_jax.data import settings
+
+    with pytest.raises(FileNotFoundError, match="Shipped experts") as err:
+        collect_mod.load_named_policy("no_such_expert")
+    assert "random" in str(err.value) and "save_policy" in str(err.value)
+    with pytest.raises(ValueError, match="ant_finite_offline"):
+        settings.get_dataset("no_such_setting")
+    s = settings.SETTINGS["humanoid_finite_offline"]
+    assert s.tremble == 0.05 and s.n == 25_000 and settings.SETTINGS["ant_finite_expert"].take == 50
+    assert settings.settings_for("antmaze_time")["offline"].max_t == 50
+
+    # a setting generated on first use, then served from the cache
+    path = tmp_path / "tiny.msgpack"
+    save_policy(path, pm.network, pm.params, {"trained_on": "nothing"})
+    tiny = settings.DatasetSetting("tiny_offline", "pointmass", "offline", "pointmass", str(path), n=300,
+                                   tremble=0.2, seed=5, num_envs=N_ENVS)
+    monkeypatch.setitem(settings.SETTINGS, "tiny_offline", tiny)
+    first = settings.get_dataset("tiny_offline", cache_root=tmp_path)
+    cached = list((tmp_path / "datasets").glob("tiny_offline-*.npz"))
+    assert len(cached) == 1 and first.meta.extra["setting"] == "tiny_offline"
+    assert first.meta.extra["policy_meta"] == {"trained_on": "nothing"}
+
+    def no_collect(*a, **k):
+        raise AssertionError("collected again instead of loading the cache")
+
+    monkeypatch.setattr(settings, "collect", no_collect)
+    second = settings.get_dataset("tiny_offline", cache_root=tmp_path)
+    assert_same(first, second)
+
+
+def test_cli_collect_and_info(pm, tmp_path, capsys):
+    from guitar_jax.agents.policy import save_policy
+    from guitar_jax.data.__main__ import main
+
+    policy = tmp_path / "p.msgpack"
+    save_policy(policy, pm.network, pm.params)
+    out = tmp_path / "cli.npz"
+    assert main(["collect", "--policy", str(policy), "--env", "pointmass", "--n", "300", "--tremble", "0.1",
+                 "--out", str(out), "--seed", "4", "--num-envs", str(N_ENVS)]) == 0
+    ds = Dataset.load(out)
+    assert ds.meta.seed == 4 and ds.meta.tremble == 0.1 and len(ds) >= 300
+    capsys.readouterr()
+    assert main(["info", str(out)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["meta"]["fingerprint"] == pm.env.fingerprint and info["summary"]["n"] == len(ds)
+    assert main(["info", str(tmp_path / "missing.npz")]) == 2
+    assert "missing.npz" in capsys.readouterr().err
+    assert main(["collect", "--policy", "no_such_expert", "--env", "pointmass", "--n", "10", "--out",
+                 str(tmp_path / "x.npz")]) == 2
+    assert "Shipped experts" in capsys.readouterr().err

@@ -6,7 +6,7 @@
     qpos, qvel, t = ds.states()[:3]               # for a ResetBuffer
 """
 
-from guitar_jax.data.collect import collect, load_named_policy, shipped_policies
+from guitar_jax.data.collection import collect, load_named_policy, shipped_policies
 from guitar_jax.data.format import Dataset, DatasetError, DatasetMeta, EnvMismatchError
 from guitar_jax.data.settings import SETTINGS, DatasetSetting, get_dataset
 

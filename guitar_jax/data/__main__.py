@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "collect":
             import guitar_jax as gj
-            from guitar_jax.data.collect import collect, load_named_policy
+            from guitar_jax.data.collection import collect, load_named_policy
 
             policy = load_named_policy(args.policy)
             env = gj.make_env(args.env)

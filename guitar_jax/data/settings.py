@@ -19,7 +19,7 @@ import hashlib
 import json
 from pathlib import Path
 
-from guitar_jax.data.collect import collect, load_named_policy
+from guitar_jax.data.collection import collect, load_named_policy
 from guitar_jax.data.format import FORMAT_VERSION, Dataset
 
 
@@ -97,10 +97,14 @@ _SETTINGS = (
                    n=100_000, seed=1, num_envs=128,
                    note="appendix E: 100k (s, a) of pi* trained on the learner's map"),
     # Maze, time constraint: the umaze expert; offline = its roll-outs cut at T=50 (first hallway).
+    # The offline data is recorded on "antmaze_time", which is the U-maze model itself (same
+    # fingerprint) with 50-step episodes: the env resets right at the cut instead of running 650
+    # steps that a host-side cut would throw away, and the data names the learner's env. max_t=50
+    # keeps the cut explicit should that env's episode length ever change.
     DatasetSetting("antmaze_time_expert", "antmaze_time", "expert", "antmaze_umaze", "antmaze_umaze",
                    n=100_000, seed=0, num_envs=128, note="appendix E: 100k (s, a) of the umaze expert"),
-    DatasetSetting("antmaze_time_offline", "antmaze_time", "offline", "antmaze_umaze", "antmaze_umaze",
-                   n=100_000, max_t=50, seed=1, num_envs=500,
+    DatasetSetting("antmaze_time_offline", "antmaze_time", "offline", "antmaze_time", "antmaze_umaze",
+                   n=100_000, max_t=50, seed=1, num_envs=200,
                    note="appendix E: the same expert's roll-outs stopped at the T=50 constraint"),
 )
 SETTINGS: dict[str, DatasetSetting] = {s.name: s for s in _SETTINGS}
