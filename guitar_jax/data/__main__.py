@@ -4,7 +4,7 @@
                                       [--seed S] [--num-envs B] [--max-t T] [--stochastic]
     python -m guitar_jax.data info FILE
     python -m guitar_jax.data settings
-    python -m guitar_jax.data get SETTING [--cache DIR] [--regenerate]
+    python -m guitar_jax.data get SETTING [SETTING ...] [--cache DIR] [--regenerate]   (or: get all)
 """
 
 from __future__ import annotations
@@ -37,8 +37,8 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("settings", help="list the paper's dataset settings")
 
-    g = sub.add_parser("get", help="generate (or load from cache) a paper setting's dataset")
-    g.add_argument("setting")
+    g = sub.add_parser("get", help="generate (or load from cache) paper settings' datasets")
+    g.add_argument("setting", nargs="+", help="setting names (see `settings`), or 'all'")
     g.add_argument("--cache", default=None, help="cache root (default: GUITAR_JAX_CACHE or ~/.cache/guitar_jax)")
     g.add_argument("--regenerate", action="store_true", help="collect again even if cached")
     return parser
@@ -77,9 +77,14 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 print(f"{s.name:30s} {s.role:8s} env={s.env} policy={s.policy} n={s.n} tremble={s.tremble}{extras}")
         elif args.command == "get":
-            from guitar_jax.data.settings import get_dataset
+            from guitar_jax.data.settings import SETTINGS, get_dataset
 
-            _print_info(get_dataset(args.setting, cache_root=args.cache, regenerate=args.regenerate))
+            names = list(SETTINGS) if args.setting == ["all"] else args.setting
+            for name in names:
+                start = time.time()
+                ds = get_dataset(name, cache_root=args.cache, regenerate=args.regenerate)
+                print(f"{name}: {len(ds)} transitions ({time.time() - start:.1f} s)")
+                _print_info(ds)
     except (FileNotFoundError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

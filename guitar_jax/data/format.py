@@ -323,7 +323,9 @@ class Dataset:
         """
         if not 0 < n <= len(self):
             raise ValueError(f"take(n={n}): n must lie in [1, {len(self)}] for this dataset of {len(self)} rows")
-        return self.select(np.arange(n))
+        head = self.select(np.arange(n))
+        meta = dataclasses.replace(head.meta, extra={**head.meta.extra, "take_of": len(self)})
+        return dataclasses.replace(head, meta=meta)
 
     def summary(self) -> dict:
         """Counts and ground-truth returns, for `python -m guitar_jax.data info`."""
@@ -376,7 +378,9 @@ def _validate(ds: Dataset) -> None:
             raise DatasetError(f"array '{name}' holds values other than 0 and 1")
     if (ds.truncation > ds.done).any():
         raise DatasetError("'truncation' is set on a row where 'done' is not")
-    if n and (ds.t < 0).any():
+    if (ds.t < 0).any():
         raise DatasetError("'t' has negative step indices")
-    if n and (np.abs(ds.action) > 1.0 + 1e-6).any():
+    if (ds.episode_id < 0).any():
+        raise DatasetError("'episode_id' has negative ids")
+    if (np.abs(ds.action) > 1.0 + 1e-6).any():
         raise DatasetError("'action' has values outside [-1, 1]")
