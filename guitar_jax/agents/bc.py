@@ -1,0 +1,202 @@
+"""Behaviour cloning into the shared tanh-Gaussian policy format (the BC baselines).
+
+BC(pi_E) trains on expert (s, a); BC(pi_E + pi_B) on the union of expert and offline (s, a): the
+caller concatenates the arrays. The loss is the negative log-likelihood of the tanh-Gaussian at
+the data actions, with actions clipped into (-1 + eps, 1 - eps) so atanh stays finite (random
+tremble actions and saturated expert actions can sit on the bounds). The observation normaliser
+is fitted once to the whole dataset and then frozen, so the policy is a plain function of obs.
+
+    cfg = BCConfig(steps=300_000)
+    network, params, metrics = bc.train(cfg, obs, actions, jax.random.key(0))
+    bc_policy = functools.partial(network.mode, params)     # deterministic BC policy
+
+Pure pieces for use inside another jit / scan / vmap: `init`, `update` (one gradient step on a
+given minibatch) and `step` (a `lax.scan` of minibatch steps).
+"""
+
+import dataclasses
+from typing import Any
+
+import chex
+import flax.struct
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from brax.training.acme import running_statistics
+
+from guitar_jax.agents.policy import PolicyNetwork, PolicyParams
+from guitar_jax.nets import tanh_gaussian_log_prob
+from guitar_jax.optim import make_optimizer
+
+
+@dataclasses.dataclass(frozen=True)
+class BCConfig:
+    """Behaviour cloning of a tanh-Gaussian policy by maximum likelihood.
+
+    Attributes:
+      steps: gradient steps in `train` (paper: 300k for the MuJoCo BC baselines).
+      batch_size: (s, a) pairs per gradient step, drawn uniformly with replacement.
+      lr: Adam learning rate (constant).
+      hidden: hidden widths of the policy MLP (the shared 2 x 256 by default).
+      optimistic: optimistic Adam instead of Adam (the paper uses it for RL; BC is supervised).
+      action_eps: data actions are clipped to [-1 + action_eps, 1 - action_eps] before atanh.
+      normalize_obs: fit the observation normaliser to the dataset (else identity).
+      obs_std_floor: coordinates whose dataset std is below this are centred but not scaled, so a
+        coordinate that is constant in a small dataset does not blow up at test time.
+      log_every: `train` runs this many steps per compiled chunk and logs their mean metrics.
+    """
+
+    steps: int = 300_000
+    batch_size: int = 256
+    lr: float = 3e-4
+    hidden: tuple[int, ...] = (256, 256)
+    optimistic: bool = False
+    action_eps: float = 1e-5
+    normalize_obs: bool = True
+    obs_std_floor: float = 1e-3
+    log_every: int = 10_000
+
+    def __post_init__(self):
+        try:
+            hidden = tuple(int(h) for h in self.hidden)
+        except (TypeError, ValueError):
+            raise ValueError(f"hidden must be a sequence of positive ints, got {self.hidden!r}") from None
+        object.__setattr__(self, "hidden", hidden)
+        if not hidden or any(h <= 0 for h in hidden):
+            raise ValueError(f"hidden must hold at least one positive width, got {hidden}")
+        for name in ("steps", "batch_size", "log_every"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value > 0):
+                raise ValueError(f"{name} must be a positive int, got {value!r}")
+        if not self.lr > 0:
+            raise ValueError(f"lr must be > 0, got {self.lr}")
+        if not 0 < self.action_eps < 1:
+            raise ValueError(f"action_eps must be in (0, 1), got {self.action_eps}")
+        if not self.obs_std_floor >= 0:
+            raise ValueError(f"obs_std_floor must be >= 0, got {self.obs_std_floor}")
+
+
+@flax.struct.dataclass
+class BCState:
+    """params: the policy being cloned; opt_state: Adam state of params.network; step: int32."""
+
+    params: PolicyParams
+    opt_state: Any
+    step: jax.Array
+
+
+def make_network(cfg: BCConfig, obs_size: int, action_size: int) -> PolicyNetwork:
+    return PolicyNetwork(obs_size=obs_size, action_size=action_size, hidden=cfg.hidden)
+
+
+def _check_data(obs: jax.Array, actions: jax.Array) -> None:
+    if obs.ndim != 2 or actions.ndim != 2:
+        raise ValueError(f"obs and actions must be [N, obs] and [N, act], got {obs.shape} and {actions.shape}")
+    if obs.shape[0] != actions.shape[0]:
+        raise ValueError(f"obs and actions must have the same rows, got {obs.shape[0]} and {actions.shape[0]}")
+    if obs.shape[0] == 0:
+        raise ValueError("the dataset is empty (0 rows)")
+
+
+def fit_normalizer(cfg: BCConfig, obs: jax.Array) -> running_statistics.RunningStatisticsState:
+    """Mean/std of obs [N, obs], in the policy's normaliser format (identity if disabled)."""
+    stats = running_statistics.init_state(jax.ShapeDtypeStruct(obs.shape[-1:], jnp.float32))
+    if not cfg.normalize_obs:
+        return stats
+    stats = running_statistics.update(stats, obs.astype(jnp.float32))
+    return stats.replace(std=jnp.where(stats.std < cfg.obs_std_floor, 1.0, stats.std))
+
+
+def _tx(cfg: BCConfig) -> optax.GradientTransformation:
+    return make_optimizer(cfg.lr, optimistic=cfg.optimistic)
+
+
+def init(cfg: BCConfig, obs: jax.Array, actions: jax.Array, key: jax.Array) -> BCState:
+    """Fresh policy weights, the normaliser fitted to obs [N, obs], and optimiser state."""
+    _check_data(obs, actions)
+    network = make_network(cfg, obs.shape[-1], actions.shape[-1])
+    params = network.init(key).replace(normalizer=fit_normalizer(cfg, obs))
+    return BCState(params=params, opt_state=_tx(cfg).init(params.network), step=jnp.zeros((), jnp.int32))
+
+
+def loss(cfg: BCConfig, params: PolicyParams, obs: jax.Array, actions: jax.Array) -> tuple[jax.Array, dict]:
+    """Mean negative log-likelihood of actions [B, act] under the policy at obs [B, obs].
+
+    Returns:
+      (loss [], metrics: bc/loss, bc/mse (mode vs data action), bc/std (mean pre-tanh std)).
+    """
+    chex.assert_rank([obs, actions], 2)
+    chex.assert_equal_shape_prefix([obs, actions], 1)
+    network = make_network(cfg, obs.shape[-1], actions.shape[-1])
+    mean, log_std = network.distribution(params, obs)
+    bound = 1.0 - cfg.action_eps
+    pre_tanh = jnp.arctanh(jnp.clip(actions, -bound, bound))
+    nll = -jnp.mean(tanh_gaussian_log_prob(pre_tanh, mean, log_std))
+    metrics = {
+        "bc/loss": nll,
+        "bc/mse": jnp.mean(jnp.sum((jnp.tanh(mean) - actions) ** 2, axis=-1)),
+        "bc/std": jnp.mean(jnp.exp(log_std)),
+    }
+    return nll, metrics
+
+
+def update(cfg: BCConfig, state: BCState, obs: jax.Array, actions: jax.Array) -> tuple[BCState, dict]:
+    """One gradient step on the minibatch obs [B, obs], actions [B, act]; the normaliser is fixed."""
+
+    def objective(weights):
+        return loss(cfg, state.params.replace(network=weights), obs, actions)
+
+    grads, metrics = jax.grad(objective, has_aux=True)(state.params.network)
+    updates, opt_state = _tx(cfg).update(grads, state.opt_state, state.params.network)
+    weights = optax.apply_updates(state.params.network, updates)
+    return BCState(params=state.params.replace(network=weights), opt_state=opt_state, step=state.step + 1), metrics
+
+
+def step(
+    cfg: BCConfig, state: BCState, obs: jax.Array, actions: jax.Array, key: jax.Array, num_steps: int
+) -> tuple[BCState, dict]:
+    """`num_steps` (static) minibatch steps on the dataset obs [N, obs], actions [N, act].
+
+    Returns:
+      (state, metrics averaged over the steps).
+    """
+    chex.assert_equal_shape_prefix([obs, actions], 1)
+
+    def body(state, k):
+        idx = jax.random.randint(k, (cfg.batch_size,), 0, obs.shape[0])
+        return update(cfg, state, obs[idx], actions[idx])
+
+    state, metrics = jax.lax.scan(body, state, jax.random.split(key, num_steps))
+    return state, jax.tree.map(jnp.mean, metrics)
+
+
+# Module-level jits (cfg and num_steps static) so that repeated `train` calls share compiled code;
+# the dataset is an argument, not a constant baked into the program.
+_init_jit = jax.jit(init, static_argnums=0)
+_step_jit = jax.jit(step, static_argnums=(0, 5))
+
+
+def train(cfg: BCConfig, obs: Any, actions: Any, key: jax.Array) -> tuple[PolicyNetwork, PolicyParams, dict]:
+    """Clones the policy behind (obs [N, obs], actions [N, act]) with `cfg.steps` steps.
+
+    Returns:
+      (network, params, metrics): metrics["bc/step"] [K] is the step count after each chunk of
+      `log_every` steps and metrics["bc/loss" | "bc/mse" | "bc/std"] [K] the chunk means.
+    """
+    obs, actions = jnp.asarray(obs, jnp.float32), jnp.asarray(actions, jnp.float32)
+    _check_data(obs, actions)
+    worst = float(jnp.max(jnp.abs(actions)))
+    if not worst <= 1.0 + 1e-6:
+        raise ValueError(f"actions must lie in [-1, 1] (the policy's range), got max |a| = {worst}")
+    init_key, key = jax.random.split(key)
+    state = _init_jit(cfg, obs, actions, init_key)
+    chunk = min(cfg.log_every, cfg.steps)
+    sizes = [chunk] * (cfg.steps // chunk) + ([cfg.steps % chunk] if cfg.steps % chunk else [])
+    history: dict[str, list] = {}
+    for size, k in zip(sizes, jax.random.split(key, len(sizes))):
+        state, m = _step_jit(cfg, state, obs, actions, k, size)
+        for name, value in dict(m, **{"bc/step": state.step}).items():
+            history.setdefault(name, []).append(value)
+    metrics = {name: np.asarray(jax.device_get(values)) for name, values in history.items()}
+    return make_network(cfg, obs.shape[-1], actions.shape[-1]), state.params, metrics
