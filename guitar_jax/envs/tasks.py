@@ -1,0 +1,239 @@
+"""Tasks: start distribution, observation, ground-truth reward and termination per env kind.
+
+Every function is pure and unbatched; `MjxEnv` calls them around the physics.
+
+Locomotion follows Brax's `ant` / `humanoid` (mjx backend) rewards and terminations; the
+humanoid observation is gymnasium's Humanoid-v5 without contact forces (qpos[2:], qvel,
+cinert[1:], cvel[1:], qfrc_actuator[6:]). As in gymnasium and Brax, derived quantities after a
+step (cinert, cvel, xipos) are those MuJoCo computed at the start of the last substep.
+"""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from guitar_jax.envs.build import _find, cell_center
+from guitar_jax.envs.spec import VariantSpec
+
+F32 = jnp.float32
+
+
+def _zero() -> jax.Array:
+    return jnp.zeros((), F32)
+
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """Base: subclasses fill in the pieces of one task kind. Shapes are per env (unbatched)."""
+
+    init_qpos: np.ndarray
+    goal_size: int = 0
+    metric_names: tuple[str, ...] = ()
+
+    def start(self, key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """A start-distribution sample: qpos [nq], qvel [nv], goal [goal]."""
+        raise NotImplementedError
+
+    def default_goal(self, key: jax.Array) -> jax.Array:
+        return jnp.zeros((self.goal_size,), F32)
+
+    def observation(self, data, goal: jax.Array) -> jax.Array:
+        raise NotImplementedError
+
+    def init_info(self, data, goal: jax.Array) -> dict:
+        return {}
+
+    def reward(self, data0, data, ctrl: jax.Array, action: jax.Array, info: dict, dt: float):
+        """(reward [], terminated [] in {0, 1}, metrics {name: []}, info updates)."""
+        raise NotImplementedError
+
+    def zero_metrics(self) -> dict:
+        return {name: _zero() for name in self.metric_names}
+
+
+@dataclasses.dataclass(frozen=True)
+class AntRun(Task):
+    """Brax Ant: forward velocity + 1 healthy - 0.5 |a|^2; terminates when torso z leaves (0.2, 1)."""
+
+    healthy_z: tuple[float, float] = (0.2, 1.0)
+    reset_noise: float = 0.1
+    metric_names: tuple[str, ...] = ("reward/forward", "reward/healthy", "reward/ctrl", "x_position", "x_velocity")
+
+    def start(self, key):
+        k1, k2 = jax.random.split(key)
+        nq, nv = self.init_qpos.shape[0], self.init_qpos.shape[0] - 1
+        qpos = jnp.asarray(self.init_qpos, F32) + jax.random.uniform(
+            k1, (nq,), F32, -self.reset_noise, self.reset_noise)
+        qvel = self.reset_noise * jax.random.normal(k2, (nv,), F32)
+        return qpos, qvel, self.default_goal(key)
+
+    def observation(self, data, goal):
+        return jnp.concatenate([data.qpos[2:], data.qvel]).astype(F32)
+
+    def reward(self, data0, data, ctrl, action, info, dt):
+        # The free joint sits at the torso origin, so qpos[:3] is the torso position.
+        velocity = (data.qpos[0] - data0.qpos[0]) / dt
+        ctrl_cost = 0.5 * jnp.sum(jnp.square(action))
+        z = data.qpos[2]
+        healthy = (z > self.healthy_z[0]) & (z < self.healthy_z[1])
+        reward = velocity + 1.0 - ctrl_cost
+        metrics = {"reward/forward": velocity, "reward/healthy": jnp.ones((), F32), "reward/ctrl": -ctrl_cost,
+                   "x_position": data.qpos[0], "x_velocity": velocity}
+        return reward.astype(F32), 1.0 - healthy.astype(F32), metrics, {}
+
+
+@dataclasses.dataclass(frozen=True)
+class HumanoidRun(Task):
+    """Brax Humanoid: 1.25 com x-velocity + 5 healthy - 0.1 |ctrl|^2; terminates when z leaves (1, 2)."""
+
+    body_mass: np.ndarray = None
+    healthy_z: tuple[float, float] = (1.0, 2.0)
+    reset_noise: float = 1e-2
+    metric_names: tuple[str, ...] = ("reward/forward", "reward/healthy", "reward/ctrl", "x_position", "x_velocity")
+
+    def start(self, key):
+        k1, k2 = jax.random.split(key)
+        nq = self.init_qpos.shape[0]
+        lo, hi = -self.reset_noise, self.reset_noise
+        qpos = jnp.asarray(self.init_qpos, F32) + jax.random.uniform(k1, (nq,), F32, lo, hi)
+        qvel = jax.random.uniform(k2, (nq - 1,), F32, lo, hi)
+        return qpos, qvel, self.default_goal(key)
+
+    def observation(self, data, goal):
+        return jnp.concatenate([
+            data.qpos[2:], data.qvel, data.cinert[1:].ravel(), data.cvel[1:].ravel(), data.qfrc_actuator[6:],
+        ]).astype(F32)
+
+    def _com(self, data):
+        mass = jnp.asarray(self.body_mass, F32)
+        return jnp.sum(mass[:, None] * data.xipos, axis=0) / jnp.sum(mass)
+
+    def reward(self, data0, data, ctrl, action, info, dt):
+        velocity = (self._com(data)[0] - self._com(data0)[0]) / dt
+        forward = 1.25 * velocity
+        ctrl_cost = 0.1 * jnp.sum(jnp.square(ctrl))
+        z = data.qpos[2]
+        healthy = (z > self.healthy_z[0]) & (z < self.healthy_z[1])
+        reward = forward + 5.0 - ctrl_cost
+        metrics = {"reward/forward": forward, "reward/healthy": jnp.full((), 5.0, F32), "reward/ctrl": -ctrl_cost,
+                   "x_position": self._com(data)[0], "x_velocity": velocity}
+        return reward.astype(F32), 1.0 - healthy.astype(F32), metrics, {}
+
+
+@dataclasses.dataclass(frozen=True)
+class MazeNavigate(Task):
+    """Ant maze: sparse reward on success, which ends the episode; goal (x, y) in the observation.
+
+    success "goal_radius": torso within goal_radius of the goal cell's centre (D4RL), reward 1.
+    success "goal_cell": torso inside the goal cell (the paper's back-wall goal); its reward is
+    hallway_rewards[k] for the hallway row the ant passed through last (info["hallway"]).
+    """
+
+    goal_xy: tuple[float, float] = (0.0, 0.0)
+    scaling: float = 4.0
+    start_row: int = 0
+    success: str = "goal_radius"
+    goal_radius: float = 0.5
+    hallway_rows: tuple[int, ...] = ()
+    hallway_rewards: tuple[float, ...] = ()
+    reset_noise: float = 0.1
+    goal_size: int = 2
+    metric_names: tuple[str, ...] = ("success", "goal_distance", "x_position", "y_position")
+
+    def start(self, key):
+        k1, k2 = jax.random.split(key)
+        nq = self.init_qpos.shape[0]
+        qpos = jnp.asarray(self.init_qpos, F32) + jax.random.uniform(
+            k1, (nq,), F32, -self.reset_noise, self.reset_noise)
+        qvel = self.reset_noise * jax.random.normal(k2, (nq - 1,), F32)
+        return qpos, qvel, self.default_goal(key)
+
+    def default_goal(self, key):
+        return jnp.asarray(self.goal_xy, F32)
+
+    def observation(self, data, goal):
+        return jnp.concatenate([data.qpos, data.qvel, goal]).astype(F32)
+
+    def _hallway(self, xy, previous):
+        row = jnp.round(xy[1] / self.scaling).astype(jnp.int32) + self.start_row
+        hallway = previous
+        for k, r in enumerate(self.hallway_rows):
+            hallway = jnp.where(row == r, k, hallway)
+        return hallway.astype(jnp.int32)
+
+    def init_info(self, data, goal):
+        if not self.hallway_rows:
+            return {}
+        return {"hallway": self._hallway(data.qpos[:2], jnp.full((), -1, jnp.int32))}
+
+    def reward(self, data0, data, ctrl, action, info, dt):
+        xy = data.qpos[:2]
+        goal = info["goal"]
+        distance = jnp.linalg.norm(xy - goal)
+        updates = {}
+        if self.success == "goal_radius":
+            success = distance <= self.goal_radius
+        else:
+            success = jnp.all(jnp.abs(xy - goal) <= self.scaling / 2)
+        value = jnp.ones((), F32)
+        if self.hallway_rows:
+            hallway = self._hallway(xy, info["hallway"])
+            updates["hallway"] = hallway
+            rewards = jnp.asarray(self.hallway_rewards, F32)
+            # A state reset mid-maze with no hallway seen yet earns the lowest hallway reward.
+            value = jnp.where(hallway >= 0, rewards[jnp.maximum(hallway, 0)], jnp.min(rewards))
+        success = success.astype(F32)
+        metrics = {"success": success, "goal_distance": distance, "x_position": xy[0], "y_position": xy[1]}
+        return (success * value).astype(F32), success, metrics, updates
+
+
+@dataclasses.dataclass(frozen=True)
+class Reach(Task):
+    """Point mass: reward -|target - position| - 0.01 |a|^2; target uniform in [-1, 1]^2, no termination."""
+
+    goal_size: int = 2
+    metric_names: tuple[str, ...] = ("goal_distance",)
+
+    def start(self, key):
+        k1, k2 = jax.random.split(key)
+        qpos = jax.random.uniform(k1, (2,), F32, -1.0, 1.0)
+        return qpos, jnp.zeros((2,), F32), self.default_goal(k2)
+
+    def default_goal(self, key):
+        return jax.random.uniform(key, (2,), F32, -1.0, 1.0)
+
+    def observation(self, data, goal):
+        return jnp.concatenate([data.qpos, data.qvel, goal - data.qpos]).astype(F32)
+
+    def reward(self, data0, data, ctrl, action, info, dt):
+        distance = jnp.linalg.norm(info["goal"] - data.qpos)
+        reward = -distance - 0.01 * jnp.sum(jnp.square(action))
+        return reward.astype(F32), _zero(), {"goal_distance": distance}, {}
+
+
+def make_task(spec: VariantSpec, model: mujoco.MjModel) -> Task:
+    init_qpos = np.array(model.qpos0, np.float32)
+    numeric = {model.numeric(i).name: np.array(model.numeric(i).data) for i in range(model.nnumeric)}
+    if "init_qpos" in numeric:  # Brax's ant.xml keeps its standing pose here
+        init_qpos = numeric["init_qpos"].astype(np.float32)
+    if spec.task == "ant":
+        return AntRun(init_qpos=init_qpos)
+    if spec.task == "humanoid":
+        return HumanoidRun(init_qpos=init_qpos, body_mass=np.array(model.body_mass, np.float32))
+    if spec.task == "reach":
+        return Reach(init_qpos=init_qpos)
+    maze = spec.maze
+    start_row, _ = _find(maze, "R")
+    return MazeNavigate(
+        init_qpos=init_qpos,
+        goal_xy=cell_center(maze, *_find(maze, "G")),
+        scaling=maze.scaling,
+        start_row=start_row,
+        success=maze.success,
+        goal_radius=maze.goal_radius,
+        hallway_rows=maze.hallway_rows,
+        hallway_rewards=maze.hallway_rewards,
+    )

@@ -1,0 +1,121 @@
+"""`TrainEnv`: batching, episode limits and auto-reset from a reset distribution, in one wrapper."""
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import State
+
+from guitar_jax.envs.core import MjxEnv
+from guitar_jax.envs.tasks import F32
+from guitar_jax.resets import ResetBuffer
+from guitar_jax.types import Transition
+
+
+class TrainEnv:
+    """B copies of an `MjxEnv`, vmapped, with auto-reset.
+
+    When an episode ends (termination, or `t >= episode_length`) the env resets: with probability
+    `alpha` to a uniformly drawn `ResetBuffer` state (episode clock set to its t, so H - t steps
+    remain), else to the env's start distribution. Resets go through `jax.vmap(env.reset_to)`
+    under one `lax.cond`, so steps where no episode ends pay nothing for them.
+
+    Extra `info` per env: `rng` (reset key), `truncation` (1.0 when the time limit ended it),
+    `last_obs` (this step's next obs, before auto-reset), `episode_return` / `episode_length`
+    (of the running episode; on a `done` step, those of the episode that just ended).
+    """
+
+    def __init__(self, env: MjxEnv, num_envs: int, resets: ResetBuffer | None = None, alpha: float = 0.0,
+                 episode_length: int | None = None):
+        if num_envs <= 0:
+            raise ValueError(f"num_envs must be > 0, got {num_envs}")
+        if not 0.0 <= alpha <= 1.0:
+            raise ValueError(f"alpha (probability of a reset-buffer reset) must lie in [0, 1], got {alpha}")
+        if alpha > 0 and resets is None:
+            raise ValueError(f"alpha={alpha} needs a ResetBuffer (resets=...); pass resets or alpha=0")
+        if resets is not None:
+            resets.check(env)
+        self.env = env
+        self.num_envs = num_envs
+        self.resets = resets
+        self.alpha = float(alpha)
+        self.episode_length = int(episode_length or env.episode_length)
+        if self.episode_length <= 0:
+            raise ValueError(f"episode_length must be > 0, got {self.episode_length}")
+
+    @property
+    def observation_size(self) -> int:
+        return self.env.observation_size
+
+    @property
+    def action_size(self) -> int:
+        return self.env.action_size
+
+    def _reset_one(self, rng: jax.Array) -> State:
+        k_start, k_pick, k_sample, k_env = jax.random.split(rng, 4)
+        qpos, qvel, goal = self.env.sample_start(k_start)
+        t = jnp.zeros((), jnp.int32)
+        if self.resets is not None and self.alpha > 0:
+            use = jax.random.uniform(k_pick) < self.alpha
+            bq, bv, bt, bg = self.resets.sample(k_sample)
+            qpos, qvel = jnp.where(use, bq, qpos), jnp.where(use, bv, qvel)
+            t, goal = jnp.where(use, bt, t), jnp.where(use, bg, goal)
+        return self.env.reset_to(qpos, qvel, t, k_env, goal)
+
+    def _with_wrapper_info(self, state: State, rng: jax.Array) -> State:
+        zero = jnp.zeros(rng.shape[:1], F32)
+        info = {**state.info, "rng": rng, "truncation": zero, "last_obs": state.obs,
+                "episode_return": zero, "episode_length": jnp.zeros(rng.shape[:1], jnp.int32)}
+        return state.replace(info=info)
+
+    def reset(self, rng: jax.Array) -> State:
+        """B states drawn from the reset distribution; leaves [B, ...]."""
+        keys = jax.random.split(rng, self.num_envs)
+        reset_keys, carry_keys = jax.vmap(jax.random.split, out_axes=1)(keys)
+        return self._with_wrapper_info(jax.vmap(self._reset_one)(reset_keys), carry_keys)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """One step of every env. action: [B, act]."""
+        info = state.info
+        stepped = jax.vmap(self.env.step)(state.replace(info={k: info[k] for k in self._env_keys(info)}), action)
+        terminated = stepped.done
+        over_time = (stepped.info["t"] >= self.episode_length).astype(F32)
+        done = jnp.maximum(terminated, over_time)
+        truncation = over_time * (1.0 - terminated)
+        fresh = state.done > 0  # these envs were reset at the end of the previous step
+        new_info = {**stepped.info, "rng": info["rng"], "truncation": truncation, "last_obs": stepped.obs,
+                    "episode_return": jnp.where(fresh, 0.0, info["episode_return"]) + stepped.reward,
+                    "episode_length": jnp.where(fresh, 0, info["episode_length"]) + 1}
+        stepped = stepped.replace(done=done, info=new_info)
+        return jax.lax.cond(jnp.any(done > 0), self._auto_reset, lambda s: s, stepped)
+
+    @staticmethod
+    def _env_keys(info: dict) -> list[str]:
+        wrapper = {"rng", "truncation", "last_obs", "episode_return", "episode_length"}
+        return [k for k in info if k not in wrapper]
+
+    def _auto_reset(self, state: State) -> State:
+        rng = state.info["rng"]
+        reset_keys, carry_keys = jax.vmap(jax.random.split, out_axes=1)(rng)
+        fresh = jax.vmap(self._reset_one)(reset_keys)
+        done = state.done > 0
+
+        def pick(new, old):
+            return jnp.where(done.reshape(done.shape + (1,) * (old.ndim - 1)), new, old)
+
+        env_info = {k: state.info[k] for k in self._env_keys(state.info)}
+        merged = jax.tree.map(pick, (fresh.pipeline_state, fresh.obs, fresh.info),
+                              (state.pipeline_state, state.obs, env_info))
+        info = {**state.info, **merged[2], "rng": carry_keys}
+        # episode_return / episode_length keep the finished episode's totals on this step; the
+        # next step starts counting from zero for the envs that reset.
+        return state.replace(pipeline_state=merged[0], obs=merged[1], info=info)
+
+    def transition(self, prev: State, action: jax.Array, state: State) -> Transition:
+        """The Transition of the step prev --action--> state (next_obs before auto-reset)."""
+        return Transition(
+            obs=prev.obs,
+            action=action,
+            reward=state.reward,
+            discount=1.0 - state.done * (1.0 - state.info["truncation"]),
+            next_obs=state.info["last_obs"],
+            truncation=state.info["truncation"],
+        )
