@@ -119,12 +119,18 @@ def test_oadam_is_optimistic_adam_with_linear_decay():
     state = disc.init(cfg, 2, 1, key)
     ref_tx = optax.optimistic_adam_v2(optax.linear_schedule(1e-2, 0.0, total), alpha=1.0, beta=1.0)
     ref_params, ref_opt = state.params, ref_tx.init(state.params)
+    ours = jax.jit(lambda s, k: disc.update(cfg, s, expert, learner, k, total)[0])
+
+    @jax.jit
+    def reference(params, opt, k):
+        g = jax.grad(lambda p: disc.loss(cfg, p, expert, learner, k)[0])(params)
+        u, opt = ref_tx.update(g, opt, params)
+        return optax.apply_updates(params, u), opt
+
     for t in range(3):
         k = jax.random.key(20 + t)
-        state, _ = disc.update(cfg, state, expert, learner, k, total)
-        g = jax.grad(lambda p: disc.loss(cfg, p, expert, learner, k)[0])(ref_params)
-        u, ref_opt = ref_tx.update(g, ref_opt, ref_params)
-        ref_params = optax.apply_updates(ref_params, u)
+        state = ours(state, k)
+        ref_params, ref_opt = reference(ref_params, ref_opt, k)
     for a, b in zip(jax.tree.leaves(state.params), jax.tree.leaves(ref_params)):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7)
 
