@@ -72,8 +72,8 @@ def test_feature_views_select_coordinates():
     np.testing.assert_array_equal(disc.features(DiscriminatorConfig(features="state"), obs, act), obs)
     np.testing.assert_array_equal(disc.features(DiscriminatorConfig(features=(2, 0)), obs, act), obs[:, [2, 0]])
     # Lists (from config files) are accepted and stored as tuples, so the config stays hashable.
-    cfg = DiscriminatorConfig(features=[3])
-    assert cfg.features == (3,) and hash(cfg)
+    cfg = DiscriminatorConfig(features=[np.int64(3)])
+    assert cfg.features == (3,) and type(cfg.features[0]) is int and hash(cfg)
     assert disc.feature_size(cfg, 4, 2) == 1
     assert disc.feature_size(DiscriminatorConfig(features="full"), 4, 2) == 6
     assert disc.feature_size(DiscriminatorConfig(features="state"), 4, 2) == 4

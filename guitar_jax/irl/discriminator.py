@@ -40,6 +40,7 @@ import chex
 import flax.struct
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 
 from guitar_jax.nets import mlp
@@ -115,8 +116,9 @@ class DiscriminatorConfig:
                 raise ValueError(
                     f"features must be one of {FEATURE_VIEWS} or a tuple of obs indices, got {features!r}"
                 ) from None
-            if not idx or not all(isinstance(i, int) and not isinstance(i, bool) for i in idx):
+            if not idx or not all(isinstance(i, (int, np.integer)) and not isinstance(i, bool) for i in idx):
                 raise ValueError(f"features as indices must be a non-empty tuple of ints, got {features!r}")
+            idx = tuple(int(i) for i in idx)
             if any(i < 0 for i in idx) or len(set(idx)) != len(idx):
                 raise ValueError(f"features indices must be distinct and >= 0, got {idx}")
             object.__setattr__(self, "features", idx)
