@@ -213,7 +213,6 @@ N_ENVS, N = 8, 1500
 def pm():
     import jax
 
-    pytest.importorskip("guitar_jax.envs.wrapper", reason="the env layer's TrainEnv has not landed yet")
     import guitar_jax as gj
     from guitar_jax.agents.policy import PolicyNetwork
     from guitar_jax.data import collect

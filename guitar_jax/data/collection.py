@@ -129,14 +129,17 @@ def _as_named(policy: Any, name: str | None) -> NamedPolicy:
 
 
 @functools.lru_cache(maxsize=8)
-def _chunk_fn(env, num_envs: int, network: PolicyNetwork | None, deterministic: bool, steps: int) -> tuple[Any, Callable]:
-    """(TrainEnv, jitted reset, jitted chunk) for one env/batch/policy shape; compiled once, reused.
+def _chunk_fn(env, num_envs: int, limit: int, network: PolicyNetwork | None, deterministic: bool,
+              steps: int) -> tuple[Any, Callable, Callable]:
+    """(TrainEnv, jitted reset, jitted chunk) for one env/batch/limit/policy shape; compiled once, reused.
 
     The chunk maps (state, key, params, tremble) -> (state, key, records) with records [steps, B, ...].
+    `limit` is the wrapper's episode length: a cut at max_t resets the env right there, so no steps
+    past the cut are simulated.
     """
     from guitar_jax.envs.wrapper import TrainEnv
 
-    venv = TrainEnv(env, num_envs=num_envs)
+    venv = TrainEnv(env, num_envs=num_envs, episode_length=limit)
     act_size = env.action_size
     goal_size = int(getattr(env, "goal_size", 0))
 
@@ -213,17 +216,17 @@ def collect(
     limit = min(int(env.episode_length), int(cfg.max_t)) if cfg.max_t else int(env.episode_length)
     steps = int(cfg.chunk_steps or min(limit, 1000))
     B = int(cfg.num_envs)
-    venv, reset, chunk = _chunk_fn(env, B, pol.network, bool(cfg.deterministic), steps)
+    venv, reset, chunk = _chunk_fn(env, B, limit, pol.network, bool(cfg.deterministic), steps)
 
     key_reset, key = jax.random.split(jax.random.key(int(cfg.seed)))
     state = reset(key_reset)
     params = pol.params if not pol.is_random else jnp.zeros(())
     p = jnp.float32(cfg.tremble)
 
-    stitcher = _Stitcher(B, cfg.n, cfg.max_t)
+    stitcher = _Stitcher(B, cfg.n, limit)
     # Every episode ends within `limit` steps, so the first episodes by start hold n rows by
     # about n/B + 2*limit steps; far past that something is wrong with the env's episode ends.
-    max_steps = 4 * (math.ceil(cfg.n / B) + 2 * int(env.episode_length)) + steps
+    max_steps = 4 * (math.ceil(cfg.n / B) + 2 * limit) + steps
     while not stitcher.ready():
         if stitcher.steps >= max_steps:
             raise RuntimeError(
@@ -265,8 +268,8 @@ def collect(
 class _Stitcher:
     """Host-side assembly of [steps, B] chunks into whole episodes ordered by (start step, env slot)."""
 
-    def __init__(self, num_envs: int, n: int, max_t: int | None):
-        self.B, self.n, self.max_t = num_envs, n, max_t
+    def __init__(self, num_envs: int, n: int, limit: int | None = None):
+        self.B, self.n, self.limit = num_envs, n, limit
         self.steps = 0
         self.rows: list[dict] = []  # kept rows of each chunk, flattened, with episode keys
         self.count = np.zeros(num_envs, np.int64)  # episodes begun before the current one, per slot
@@ -275,23 +278,16 @@ class _Stitcher:
     def add(self, rec: dict) -> None:
         L = rec["obs"].shape[0]
         chex.assert_shape(rec["done"], (L, self.B))
-        env_end = rec["done"] > 0  # ends of the env's own episodes (auto-reset follows)
-        done, trunc = env_end, rec["truncation"] > 0
-        if self.max_t is not None:
-            cut = rec["t"] == self.max_t - 1
-            trunc = trunc | (cut & ~done)  # a cut at T is a time limit, unless the env terminated there
-            done = done | cut
-            keep = rec["t"] < self.max_t  # rows past the cut are dropped; the env episode runs on
-        else:
-            keep = np.ones_like(done)
-        k = self.count[None, :] + np.cumsum(env_end, axis=0) - env_end  # [L, B] episode index per slot
+        # The wrapper ends episodes at termination or its limit min(H, max_t), then auto-resets.
+        if self.limit is not None and rec["t"].max() >= self.limit:
+            raise RuntimeError(f"the env wrapper ran an episode past its limit of {self.limit} steps")
+        done = rec["done"] > 0
+        k = self.count[None, :] + np.cumsum(done, axis=0) - done  # [L, B] episode index per slot
         step = np.broadcast_to(self.steps + np.arange(L)[:, None], (L, self.B))
         slot = np.broadcast_to(np.arange(self.B)[None, :], (L, self.B))
-        self.count += env_end.sum(axis=0)
-        fields = {name: value[keep] for name, value in rec.items()}
-        fields["done"] = done[keep].astype(np.float32)
-        fields["truncation"] = trunc[keep].astype(np.float32)
-        fields["_slot"], fields["_k"], fields["_step"] = slot[keep], k[keep], step[keep]
+        self.count += done.sum(axis=0)
+        fields = {name: value.reshape((L * self.B,) + value.shape[2:]) for name, value in rec.items()}
+        fields["_slot"], fields["_k"], fields["_step"] = slot.ravel(), k.ravel(), step.ravel()
         self.rows.append(fields)
         self.steps += L
         # per episode touched in this chunk: first step, rows added, whether it ended
