@@ -328,7 +328,7 @@ def test_policy_names_and_settings(pm, tmp_path, monkeypatch):
     # a setting generated on first use, then served from the cache
     path = tmp_path / "tiny.msgpack"
     save_policy(path, pm.network, pm.params, {"trained_on": "nothing"})
-    tiny = settings.DatasetSetting("tiny_offline", "pointmass", "offline", "pointmass", str(path), n=300,
+    tiny = settings.DatasetSetting("tiny_offline", "pointmass", "offline", "pointmass", str(path), n=800,
                                    tremble=0.2, seed=5, num_envs=N_ENVS)
     monkeypatch.setitem(settings.SETTINGS, "tiny_offline", tiny)
     first = settings.get_dataset("tiny_offline", cache_root=tmp_path)
@@ -351,10 +351,10 @@ def test_cli_collect_and_info(pm, tmp_path, capsys):
     policy = tmp_path / "p.msgpack"
     save_policy(policy, pm.network, pm.params)
     out = tmp_path / "cli.npz"
-    assert main(["collect", "--policy", str(policy), "--env", "pointmass", "--n", "300", "--tremble", "0.1",
+    assert main(["collect", "--policy", str(policy), "--env", "pointmass", "--n", "800", "--tremble", "0.1",
                  "--out", str(out), "--seed", "4", "--num-envs", str(N_ENVS)]) == 0
     ds = Dataset.load(out)
-    assert ds.meta.seed == 4 and ds.meta.tremble == 0.1 and len(ds) >= 300
+    assert ds.meta.seed == 4 and ds.meta.tremble == 0.1 and len(ds) >= 800
     capsys.readouterr()
     assert main(["info", str(out)]) == 0
     info = json.loads(capsys.readouterr().out)

@@ -62,7 +62,8 @@ class CollectConfig:
       max_t: cut each episode after this many steps (the time-constraint maze: T=50); None: the
         env's own episode length.
       deterministic: act with the policy's mode tanh(mean) instead of sampling.
-      chunk_steps: env steps per jitted call; None: the (cut) episode length, at most 1000.
+      chunk_steps: env steps per jitted call; None: the (cut) episode length, at most 1000, or less
+        where n / num_envs is smaller (rounded up to a power of two).
     """
 
     n: int
@@ -214,7 +215,9 @@ def collect(
             f"'{env.name}' has obs {env.observation_size}, action {env.action_size}; use a policy trained on '{env.name}'"
         )
     limit = min(int(env.episode_length), int(cfg.max_t)) if cfg.max_t else int(env.episode_length)
-    steps = int(cfg.chunk_steps or min(limit, 1000))
+    # Chunks of a full episode, but no longer than the rows a slot must give when n is small
+    # (rounded up to a power of two so that similar n share one compiled chunk).
+    steps = int(cfg.chunk_steps or min(limit, 1000, 1 << max(0, math.ceil(cfg.n / cfg.num_envs) - 1).bit_length()))
     B = int(cfg.num_envs)
     venv, reset, chunk = _chunk_fn(env, B, limit, pol.network, bool(cfg.deterministic), steps)
 
