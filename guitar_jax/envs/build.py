@@ -162,6 +162,14 @@ def fingerprint(model: mujoco.MjModel) -> str:
     return h.hexdigest()[:16]
 
 
+# Fields the compiler derives from geometry (inertiafromgeom), not edited directly.
+DERIVED_FIELDS = frozenset({
+    "actuator_acc0", "body_inertia", "body_invweight0", "body_ipos", "body_iquat", "body_mass",
+    "body_subtreemass", "bvh_aabb", "cam_poscom0", "dof_M0", "dof_invweight0", "dof_length",
+    "geom_aabb", "geom_rbound", "light_poscom0", "stat",
+})
+
+
 def model_diff(base: mujoco.MjModel, variant: mujoco.MjModel) -> dict[str, tuple]:
     """Every array field of MjModel that differs: {field: (base value, variant value)}."""
     out = {}

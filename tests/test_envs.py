@@ -1,0 +1,202 @@
+"""Env layer: variant edits, MJX vs native MuJoCo, maze walls, compile-once, smoke per variant."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+import guitar_jax as gj
+from guitar_jax.envs.build import DERIVED_FIELDS, build_model, model_diff, wall_boxes
+from guitar_jax.envs.spec import SpecError, load_spec
+
+_JIT = {}
+
+
+def jitted(name):
+    """Session-wide jitted (reset, step) per env: each MJX compile costs 15-30 s on 2 cores."""
+    if name not in _JIT:
+        env = gj.make_env(name)
+        _JIT[name] = (env, jax.jit(env.reset), jax.jit(env.step))
+    return _JIT[name]
+
+
+def _rad(deg):
+    return np.deg2rad(np.asarray(deg, float))
+
+
+# The paper's Tables 2 and 3 (ranges in degrees, sizes in metres).
+PAPER_EDITS = {
+    "ant_long_legs": {
+        "jnt_range": {**{f"hip_{i}": _rad([-20, 40]) for i in range(1, 5)},
+                      "ankle_1": _rad([40, 80]), "ankle_4": _rad([40, 80]),
+                      "ankle_2": _rad([-60, -20]), "ankle_3": _rad([-60, -20])},
+        "geom_radius": {g: 0.11 for g in [
+            "aux_1_geom", "aux_2_geom", "aux_3_geom", "aux_4_geom", "left_leg_geom", "right_leg_geom",
+            "back_leg_geom", "rightback_leg_geom", "left_ankle_geom", "right_ankle_geom",
+            "third_ankle_geom", "fourth_ankle_geom"]},
+    },
+    "humanoid_long_thigh": {
+        "jnt_range": {"right_hip_x": _rad([0, 30]), "left_hip_x": _rad([0, 30]), "left_knee": _rad([-100, 50])},
+        "geom_radius": {"right_thigh1": 0.09, "right_foot": 0.1, "left_larm": 0.04},
+    },
+}
+
+
+@pytest.mark.parametrize("name", sorted(PAPER_EDITS))
+def test_variant_edits_match_paper_and_nothing_else_differs(name):
+    spec = load_spec(name)
+    base, variant = build_model(spec, with_edits=False), build_model(spec)
+    edits = PAPER_EDITS[name]
+    for joint, rng in edits["jnt_range"].items():
+        np.testing.assert_allclose(variant.joint(joint).range, rng, atol=1e-9)
+        assert not np.allclose(base.joint(joint).range, rng)
+    for geom, radius in edits["geom_radius"].items():
+        assert variant.geom(geom).size[0] == pytest.approx(radius)
+        assert base.geom(geom).size[0] != pytest.approx(radius)
+    diff = model_diff(base, variant)
+    assert set(diff) - DERIVED_FIELDS == {"jnt_range", "geom_size"}
+    # Only the edited rows changed.
+    jnt_ids = {variant.joint(j).id for j in edits["jnt_range"]}
+    geom_ids = {variant.geom(g).id for g in edits["geom_radius"]}
+    assert set(np.nonzero(np.any(base.jnt_range != variant.jnt_range, axis=1))[0]) == jnt_ids
+    changed = np.nonzero(np.any(base.geom_size != variant.geom_size, axis=1))[0]
+    assert set(changed) == geom_ids
+    # Every other size entry (capsule half-lengths) is untouched.
+    np.testing.assert_array_equal(base.geom_size[:, 1:], variant.geom_size[:, 1:])
+
+
+def test_every_registered_variant_builds_and_maze_maps():
+    names = gj.list_envs()
+    for required in ["ant", "ant_long_legs", "humanoid", "humanoid_long_thigh", "antmaze_umaze",
+                     "antmaze_block_expert", "antmaze_block", "antmaze_time"]:
+        assert required in names
+    assert load_spec("antmaze_time").episode_length == 50
+    assert load_spec("antmaze_block").maze.map[1] == "11001" and load_spec("antmaze_block").maze.map[3] == "10001"
+    assert load_spec("antmaze_block_expert").maze.map[1] == "10001"
+    # Merged wall boxes cover exactly the wall cells.
+    for name in ["antmaze_umaze", "antmaze_block", "antmaze_block_expert"]:
+        maze = load_spec(name).maze
+        covered = {(i, j) for i0, j0, i1, j1 in wall_boxes(maze) for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)}
+        walls = {(i, j) for i, row in enumerate(maze.map) for j, c in enumerate(row) if c == "1"}
+        assert covered == walls
+
+
+def test_unknown_env_lists_valid_names():
+    with pytest.raises(SpecError, match="valid names: .*ant_long_legs"):
+        gj.make_env("ant_long_leg")
+
+
+def test_spec_naming_missing_joint_names_file_and_field(tmp_path, monkeypatch):
+    (tmp_path / "ant.toml").write_text(open(gj.envs.spec.data_dir("envs") / "ant.toml").read())
+    (tmp_path / "bad.toml").write_text('base = "ant"\n[[edit]]\njoints = ["hip_9"]\nrange = [0.0, 1.0]\n')
+    (tmp_path / "typo.toml").write_text('base = "ant"\n[task]\nepisode_lenght = 5\n')
+    monkeypatch.setattr(gj.envs.spec, "data_dir", lambda kind: tmp_path)
+    with pytest.raises(SpecError, match=r"bad\.toml: joint 'hip_9' \(field 'range'\) does not exist"):
+        build_model(load_spec("bad"))
+    with pytest.raises(SpecError, match=r"typo\.toml: unknown field\(s\) \['task.episode_lenght'\]"):
+        load_spec("typo")
+
+
+@pytest.mark.parametrize("name,warmup", [("ant", 10), ("humanoid", 14)])
+def test_mjx_step_matches_native_mujoco(name, warmup):
+    """Same state, same controls: MJX (float32) vs mujoco.mj_step (float64), Newton solver both.
+
+    Measured differences are ~1e-7 in qpos and ~1e-5 in qvel after one env step (5 substeps);
+    tolerances sit 100x above float32 round-off so that contact steps pass but a wrong substep
+    count, control mapping or solver setting (errors of 1e-2 and up) fails.
+    """
+    env, reset, step = jitted(name)
+    s = reset(jax.random.key(1))
+    a = jax.random.uniform(jax.random.key(2), (env.action_size,), minval=-1, maxval=1)
+    for _ in range(warmup):
+        s = step(s, a)
+    data = mujoco.MjData(env.mj_model)
+    data.qpos[:] = np.asarray(s.pipeline_state.qpos, np.float64)
+    data.qvel[:] = np.asarray(s.pipeline_state.qvel, np.float64)
+    data.qacc_warmstart[:] = np.asarray(s.pipeline_state.qacc_warmstart, np.float64)
+    lo, hi = env.mj_model.actuator_ctrlrange.T
+    data.ctrl[:] = lo + (np.asarray(a, np.float64) + 1) * 0.5 * (hi - lo)
+    s2 = step(s, a)
+    contacts = 0
+    for _ in range(env.n_substeps):
+        mujoco.mj_step(env.mj_model, data)
+        contacts = max(contacts, data.ncon)
+    assert contacts > 0, "test state should have contacts"
+    np.testing.assert_allclose(s2.pipeline_state.qpos, data.qpos, atol=1e-4)
+    scale = max(1.0, float(np.abs(data.qvel).max()))
+    np.testing.assert_allclose(s2.pipeline_state.qvel, data.qvel, atol=1e-3 * scale)
+
+
+def test_jitted_step_compiles_once_and_types_match():
+    env, reset, step = jitted("ant")
+    s0 = reset(jax.random.key(0))
+    a = jnp.zeros(env.action_size)
+    s1 = step(s0, a)
+    step(s1, a)
+    assert step._cache_size() == 1
+    leaves0, leaves1 = jax.tree.leaves(s0), jax.tree.leaves(s1)
+    assert jax.tree.structure(s0) == jax.tree.structure(s1)
+    for x, y in zip(leaves0, leaves1):
+        assert (x.shape, x.dtype, x.weak_type) == (y.shape, y.dtype, y.weak_type)
+
+
+def test_ant_driven_into_maze_wall_does_not_pass():
+    """An ant thrown at +y 6 m/s (and up 2 m/s) towards the wall below its start cell stops at it.
+
+    The wall cell below R spans y in [2, 6]. The same throw on the open floor (`ant`) carries
+    the ant past y = 2.5, so this test fails if walls do not collide.
+    """
+    qvel = np.zeros(14, np.float32)
+    qvel[1], qvel[2] = 6.0, 2.0  # a ballistic throw: friction would stop a sliding ant
+    finals = {}
+    for name in ["antmaze_umaze", "ant"]:
+        env, reset, step = jitted(name)
+        s = reset(jax.random.key(0))
+        qpos = np.asarray(s.pipeline_state.qpos).copy()
+        qpos[:3] = 0.0, 0.0, 0.8
+        s = jax.jit(env.reset_to)(qpos, qvel, jnp.int32(0), jax.random.key(1), s.info["goal"])
+        ys = []
+        for _ in range(20):
+            s = step(s, jnp.zeros(8))
+            ys.append(float(s.pipeline_state.qpos[1]))
+        finals[name] = max(ys)
+    assert finals["ant"] > 2.5, finals
+    assert finals["antmaze_umaze"] < 2.0 - 0.25 + 0.05, finals  # torso sphere radius 0.25
+
+
+@pytest.mark.parametrize("name", ["pointmass", "ant_long_legs", "humanoid_long_thigh", "antmaze_block",
+                                  "antmaze_block_expert", "antmaze_time"])
+def test_smoke(name):
+    env = gj.make_env(name)
+    run = jax.jit(lambda k, a: env.step(env.reset(k), a))
+    s = run(jax.random.key(0), jnp.full(env.action_size, 0.3))
+    assert s.obs.shape == (env.observation_size,) and np.all(np.isfinite(np.asarray(s.obs)))
+    assert np.isfinite(float(s.reward)) and s.info["t"] == 1
+    r0 = jax.eval_shape(env.reset, jax.random.key(0))
+    assert jax.tree.structure(r0) == jax.tree.structure(s)
+    for x, y in zip(jax.tree.leaves(r0), jax.tree.leaves(s)):
+        assert (x.shape, x.dtype, x.weak_type) == (y.shape, y.dtype, y.weak_type)
+
+
+def test_block_maze_rewards_by_hallway():
+    """Entering the goal cell pays 1.0 after the top hallway, 0.9 after the bottom one."""
+    env = gj.make_env("antmaze_block_expert")
+    task = env.task
+    goal = jnp.asarray(task.goal_xy)
+
+    class D:  # only qpos is read by the maze reward
+        def __init__(self, xy):
+            self.qpos = jnp.concatenate([jnp.asarray(xy, jnp.float32), jnp.zeros(13)])
+
+    for via, expected in [((4.0, -4.0), 1.0), ((4.0, 4.0), 0.9)]:
+        info = {"goal": goal, "hallway": jnp.int32(-1)}
+        _, _, _, upd = task.reward(None, D(via), None, None, info, env.dt)
+        info = {**info, **upd}
+        r, term, _, _ = task.reward(None, D(goal), None, None, info, env.dt)
+        assert float(r) == pytest.approx(expected) and float(term) == 1.0
+    r, term, _, _ = task.reward(None, D((0.0, 0.0)), None, None, {"goal": goal, "hallway": jnp.int32(0)}, env.dt)
+    assert float(r) == 0.0 and float(term) == 0.0
+    assert math.isclose(task.goal_xy[0], 8.0) and math.isclose(task.goal_xy[1], 0.0)

@@ -1,0 +1,103 @@
+"""ResetBuffer and TrainEnv: exact samples, horizon arithmetic, alpha mixing, model checks."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import guitar_jax as gj
+from guitar_jax.envs.wrapper import TrainEnv
+from guitar_jax.resets import ModelMismatchError, ResetBuffer
+
+ENV = "pointmass"  # H = 100
+
+
+@pytest.fixture(scope="module")
+def env():
+    return gj.make_env(ENV)
+
+
+@pytest.fixture(scope="module")
+def buffer(env):
+    rng = np.random.default_rng(0)
+    n = 7
+    return ResetBuffer.create(env, rng.uniform(-1, 1, (n, 2)), rng.uniform(-1, 1, (n, 2)),
+                              t=np.array([0, 10, 50, 90, 95, 97, 99]), goal=rng.uniform(-1, 1, (n, 2)))
+
+
+def test_buffer_resets_come_back_exactly(env, buffer):
+    venv = TrainEnv(env, num_envs=64, resets=buffer, alpha=1.0)
+    s = jax.jit(venv.reset)(jax.random.key(3))
+    qpos, qvel = np.asarray(s.pipeline_state.qpos), np.asarray(s.pipeline_state.qvel)
+    t, goal = np.asarray(s.info["t"]), np.asarray(s.info["goal"])
+    for b in range(venv.num_envs):
+        match = np.nonzero(np.all(np.asarray(buffer.qpos) == qpos[b], axis=1))[0]
+        assert match.size == 1, "every reset state must be a buffer row, bit for bit"
+        i = match[0]
+        np.testing.assert_array_equal(qvel[b], np.asarray(buffer.qvel)[i])
+        assert t[b] == int(buffer.t[i])
+        np.testing.assert_array_equal(goal[b], np.asarray(buffer.goal)[i])
+    assert len({tuple(q) for q in qpos}) > 3  # rows are drawn, not one repeated
+
+
+def test_horizon_after_reset_to_t(env, buffer):
+    """A reset to step t leaves H - t steps: the episode truncates exactly then, and restarts."""
+    venv = TrainEnv(env, num_envs=16, resets=buffer, alpha=1.0)
+    s = jax.jit(venv.reset)(jax.random.key(1))
+    step = jax.jit(venv.step)
+    H = env.episode_length
+    t0 = np.asarray(s.info["t"])
+    ended_at = np.full(16, -1)
+    for k in range(1, 12):
+        s = step(s, jnp.zeros((16, 2)))
+        done = np.asarray(s.done) > 0
+        ended_at[(ended_at < 0) & done] = k
+        if k == 1:
+            assert np.all(np.asarray(s.info["episode_length"]) == 1)
+    late = t0 >= H - 11
+    np.testing.assert_array_equal(ended_at[late], (H - t0)[late])
+    assert np.all(ended_at[~late] == -1)
+    assert step._cache_size() == 1
+
+
+def test_alpha_zero_resets_to_start_and_alpha_mixes(env, buffer):
+    s0 = jax.jit(TrainEnv(env, 256, buffer, alpha=0.0).reset)(jax.random.key(0))
+    assert np.all(np.asarray(s0.info["t"]) == 0)
+    s5 = jax.jit(TrainEnv(env, 2000, buffer, alpha=0.5).reset)(jax.random.key(0))
+    in_buffer = (np.asarray(s5.pipeline_state.qpos)[:, None, :] == np.asarray(buffer.qpos)[None]).all(-1).any(-1)
+    assert abs(in_buffer.mean() - 0.5) < 4 * np.sqrt(0.25 / 2000)
+
+
+def test_transition_next_obs_is_pre_reset(env, buffer):
+    venv = TrainEnv(env, 8, buffer, alpha=1.0)
+    s = jax.jit(venv.reset)(jax.random.key(2))
+    step = jax.jit(venv.step)
+    for _ in range(12):
+        prev = s
+        a = jnp.ones((8, 2)) * 0.5
+        s = step(prev, a)
+        tr = venv.transition(prev, a, s)
+        done = np.asarray(s.done) > 0
+        # After an auto-reset, obs is the new episode's and next_obs the old one's last.
+        np.testing.assert_array_equal(np.asarray(tr.next_obs)[~done], np.asarray(s.obs)[~done])
+        np.testing.assert_array_equal(np.asarray(tr.discount), 1.0)  # pointmass never terminates
+        if done.any():
+            assert not np.allclose(np.asarray(tr.next_obs)[done], np.asarray(s.obs)[done])
+
+
+def test_buffer_of_another_model_is_refused(env):
+    ant = gj.make_env("ant")
+    with pytest.raises(ModelMismatchError, match="nq=15, nv=14.*'pointmass' \\(nq=2, nv=2\\)"):
+        ResetBuffer.create(env, np.zeros((3, 15)), np.zeros((3, 14)), recorded_on=("ant", ant.fingerprint))
+    with pytest.raises(ModelMismatchError, match="fingerprint"):
+        ResetBuffer.create(ant, np.zeros((3, 15)), np.zeros((3, 14)),
+                           recorded_on=("ant_long_legs", gj.make_env("ant_long_legs").fingerprint))
+
+
+def test_bad_wrapper_arguments(env, buffer):
+    with pytest.raises(ValueError, match="alpha"):
+        TrainEnv(env, 4, buffer, alpha=1.5)
+    with pytest.raises(ValueError, match="needs a ResetBuffer"):
+        TrainEnv(env, 4, None, alpha=0.5)
+    with pytest.raises(ValueError, match="num_envs"):
+        TrainEnv(env, 0)
