@@ -1,0 +1,293 @@
+"""Proximal Policy Optimisation as a pure, importable train step (Brax conventions and defaults).
+
+    agent = ppo.make(PPOConfig(), venv, reward_fn, reward_params)
+    state = agent.init(key)
+    state, metrics = jax.jit(agent.step)(state)
+    states, metrics = jax.jit(jax.vmap(agent.step))(jax.vmap(agent.init)(keys))   # many seeds
+
+One `step` collects `num_unrolls` consecutive unrolls of `unroll_length` steps over the
+B = venv.num_envs envs (Brax collects batch_size * num_minibatches / num_envs unrolls per
+training step; the defaults reproduce its Ant setting), relabels the rewards with reward_fn if one
+is given, computes GAE per unroll, runs `num_updates_per_batch` epochs over
+`num_minibatches` shuffled minibatches of transitions, and then adds the batch to the observation
+statistics, all inside one jitted function.
+
+Reward function: as in sac.py, `reward_fn(reward_params, obs [N,obs], action [N,act],
+next_obs [N,obs]) -> [N]` with the params in `state.reward_params`, applied to every rollout.
+
+Differences from Brax, on purpose: GAE is computed once per batch from the rollout's values (as
+PPO, SB3 and purejaxrl do) instead of again for every minibatch, so minibatches are drawn over
+single transitions; V of the true next observation is used at time-limit truncations (Brax
+zeroes those steps' advantages instead); and the normaliser is updated after the SGD epochs,
+not before, so the behaviour log-probabilities match the policy being optimised (in Brax's
+order the normaliser moves between acting and the first minibatch, so that ratio is not 1).
+"""
+
+import dataclasses
+from typing import Any, Callable, NamedTuple
+
+import chex
+import flax.struct
+import jax
+import jax.numpy as jnp
+import optax
+from brax.training.acme import running_statistics
+
+from guitar_jax.agents import losses
+from guitar_jax.agents.critic import ValueNet
+from guitar_jax.agents.policy import PolicyNetwork, PolicyParams
+from guitar_jax.agents.sac import RewardFn, check_reward_fn, episode_metrics
+from guitar_jax.nets import tanh_gaussian_log_prob
+from guitar_jax.optim import make_optimizer
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """PPO hyperparameters; defaults are Brax's for Ant (with num_envs = 4096 envs in the TrainEnv)."""
+
+    unroll_length: int = 5  # env steps per unroll (GAE horizon, bootstrapped at its end)
+    num_unrolls: int = 16  # consecutive unrolls per `step` (Brax: batch_size * num_minibatches / num_envs)
+    num_minibatches: int = 32  # minibatches per epoch; must divide num_unrolls * num_envs * unroll_length
+    num_updates_per_batch: int = 4  # epochs over each batch
+    gamma: float = 0.97  # discount factor
+    gae_lambda: float = 0.95  # GAE lambda
+    clip_epsilon: float = 0.3  # PPO ratio clipping
+    entropy_cost: float = 1e-2  # weight of the entropy bonus
+    vf_coef: float = 0.5  # value loss = 0.5 * vf_coef * mean((V - return)^2), as Brax
+    learning_rate: float = 3e-4  # Adam step size (one optimiser over policy and value)
+    lr_schedule: str = "constant"  # "constant" or "linear" (to 0 over total_env_steps)
+    total_env_steps: int = 50_000_000  # horizon of the linear schedule, in env transitions
+    optimistic: bool = False  # optimistic Adam instead of Adam (Brax: Adam)
+    max_grad_norm: float | None = None  # optional global-norm gradient clipping
+    reward_scale: float = 10.0  # multiplies every (relabelled) reward
+    normalize_advantages: bool = True  # per minibatch
+    normalize_observations: bool = True  # brax running_statistics, in PolicyParams.normalizer
+    policy_hidden: tuple[int, ...] = (32, 32, 32, 32)  # Brax's PPO policy
+    value_hidden: tuple[int, ...] = (256, 256, 256, 256, 256)  # Brax's PPO value network
+
+    def validate(self) -> None:
+        for name in ("unroll_length", "num_unrolls", "num_minibatches", "num_updates_per_batch", "total_env_steps"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"PPOConfig.{name} must be > 0, got {getattr(self, name)}")
+        if not 0.0 < self.gamma <= 1.0:
+            raise ValueError(f"PPOConfig.gamma must be in (0, 1], got {self.gamma}")
+        if not 0.0 <= self.gae_lambda <= 1.0:
+            raise ValueError(f"PPOConfig.gae_lambda must be in [0, 1], got {self.gae_lambda}")
+        if self.clip_epsilon <= 0:
+            raise ValueError(f"PPOConfig.clip_epsilon must be > 0, got {self.clip_epsilon}")
+        if self.lr_schedule not in ("linear", "constant"):
+            raise ValueError(f"PPOConfig.lr_schedule must be 'linear' or 'constant', got {self.lr_schedule!r}")
+
+
+@flax.struct.dataclass
+class PPOState:
+    """policy: PolicyParams; value: value-net weights; opt: optimiser state of (policy.network,
+    value); env_state: TrainEnv state (leaves [B, ...]); reward_params: params of reward_fn (None
+    without one); key: PRNG key; env_steps, updates: [] int32 counters."""
+
+    policy: PolicyParams
+    value: Any
+    opt: Any
+    env_state: Any
+    reward_params: Any
+    key: jax.Array
+    env_steps: jax.Array
+    updates: jax.Array
+
+
+@flax.struct.dataclass
+class Rollout:
+    """One batch of experience; leaves [U, T, B, ...] (unrolls, time, envs), flattened for SGD.
+
+    obs, next_obs: [.., obs]; raw_action: [.., act] pre-tanh action u (the env got tanh(u));
+    log_prob: [..] behaviour log pi(u|s); reward, discount, done: [..].
+    """
+
+    obs: jax.Array
+    raw_action: jax.Array
+    log_prob: jax.Array
+    reward: jax.Array
+    discount: jax.Array
+    done: jax.Array
+    next_obs: jax.Array
+
+
+class Agent(NamedTuple):
+    """init(key) -> PPOState; step(state) -> (state, metrics); network: the PolicyNetwork;
+    policy(state) -> PolicyParams."""
+
+    init: Callable[[jax.Array], PPOState]
+    step: Callable[[PPOState], tuple[PPOState, dict]]
+    network: PolicyNetwork
+    policy: Callable[[PPOState], PolicyParams]
+    config: PPOConfig
+
+
+def tanh_gaussian_entropy(mean: jax.Array, log_std: jax.Array, key: jax.Array) -> jax.Array:
+    """Entropy of tanh(u), u ~ N(mean, std^2), estimated with one reparameterised sample (as Brax).
+
+    H = H[N(mean, std)] + E[log |d tanh(u)/du|]; shapes [..., act] -> [...].
+    """
+    u = mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
+    gauss = 0.5 + 0.5 * jnp.log(2.0 * jnp.pi) + log_std
+    log_det = 2.0 * (jnp.log(2.0) - u - jax.nn.softplus(-2.0 * u))
+    return jnp.sum(gauss + log_det, axis=-1)
+
+
+def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: Any = None) -> Agent:
+    """PPO on a batched TrainEnv.
+
+    Args:
+      cfg: hyperparameters.
+      env: a guitar_jax TrainEnv (batched, auto-resetting; B = env.num_envs).
+      reward_fn: optional reward_fn(reward_params, obs [N,obs], action [N,act], next_obs [N,obs]) -> [N]
+        used instead of the env reward.
+      reward_params: initial params of reward_fn, stored in every new state.
+
+    Raises:
+      ValueError: for sizes that do not divide into minibatches or a reward_fn of the wrong shape.
+    """
+    cfg.validate()
+    if reward_fn is None and reward_params is not None:
+        raise ValueError("reward_params were given without a reward_fn; pass reward_fn or drop reward_params")
+    num_envs = int(env.num_envs)
+    obs_size, action_size = int(env.observation_size), int(env.action_size)
+    batch = cfg.num_unrolls * cfg.unroll_length * num_envs
+    if batch % cfg.num_minibatches:
+        raise ValueError(
+            f"PPOConfig.num_minibatches={cfg.num_minibatches} must divide the batch of "
+            f"num_unrolls * unroll_length * num_envs = {cfg.num_unrolls} * {cfg.unroll_length} * {num_envs} "
+            f"= {batch} transitions; change num_minibatches, num_unrolls, unroll_length or num_envs"
+        )
+    minibatch = batch // cfg.num_minibatches
+    check_reward_fn(reward_fn, reward_params, obs_size, action_size, batch)
+
+    network = PolicyNetwork(obs_size, action_size, tuple(cfg.policy_hidden))
+    value_net = ValueNet(hidden=tuple(cfg.value_hidden))
+    updates_per_step = cfg.num_updates_per_batch * cfg.num_minibatches
+    decay = max(1, cfg.total_env_steps // batch * updates_per_step) if cfg.lr_schedule == "linear" else None
+    opt = make_optimizer(cfg.learning_rate, decay_steps=decay, optimistic=cfg.optimistic, max_grad_norm=cfg.max_grad_norm)
+
+    def init(key: jax.Array) -> PPOState:
+        k_pi, k_v, k_env, k_state = jax.random.split(key, 4)
+        policy = network.init(k_pi)
+        value = value_net.init(k_v, jnp.zeros((1, obs_size)))
+        return PPOState(
+            policy=policy,
+            value=value,
+            opt=opt.init((policy.network, value)),
+            env_state=env.reset(k_env),
+            reward_params=reward_params,
+            key=k_state,
+            env_steps=jnp.zeros((), jnp.int32),
+            updates=jnp.zeros((), jnp.int32),
+        )
+
+    def collect(policy: PolicyParams, env_state, key: jax.Array):
+        """num_unrolls x unroll_length steps of all envs -> (env_state, Rollout [U, T, B, ...], episode info)."""
+
+        def one(env_state, k):
+            mean, log_std = network.distribution(policy, env_state.obs)
+            u = mean + jnp.exp(log_std) * jax.random.normal(k, mean.shape)
+            action = jnp.tanh(u)
+            nxt = env.step(env_state, action)
+            tr = env.transition(env_state, action, nxt)
+            done = jnp.maximum(1.0 - tr.discount, tr.truncation)
+            step = Rollout(
+                obs=tr.obs, raw_action=u, log_prob=tanh_gaussian_log_prob(u, mean, log_std), reward=tr.reward,
+                discount=tr.discount, done=done, next_obs=tr.next_obs,
+            )
+            ep = (nxt.done, nxt.info["episode_return"], nxt.info["episode_length"])
+            return nxt, (step, ep)
+
+        def unroll(env_state, k):
+            return jax.lax.scan(one, env_state, jax.random.split(k, cfg.unroll_length))
+
+        env_state, (data, (dones, rets, lens)) = jax.lax.scan(unroll, env_state, jax.random.split(key, cfg.num_unrolls))
+        return env_state, data, episode_metrics(dones, rets, lens)
+
+    def loss_fn(params, normalizer, mb, key):
+        """mb: dict of flat [M, ...] arrays (obs, raw_action, log_prob, advantage, target)."""
+        net_params, value_params = params
+        policy = PolicyParams(normalizer=normalizer, network=net_params)
+        mean, log_std = network.distribution(policy, mb["obs"])
+        log_prob = tanh_gaussian_log_prob(mb["raw_action"], mean, log_std)
+        adv = mb["advantage"]
+        if cfg.normalize_advantages:
+            adv = losses.normalize_advantages(adv)
+        pi_loss = jnp.mean(jax.vmap(losses.ppo_clip_loss, in_axes=(0, 0, 0, None))(log_prob, mb["log_prob"], adv, cfg.clip_epsilon))
+        v = value_net.apply(value_params, running_statistics.normalize(mb["obs"], normalizer))
+        v_loss = 0.5 * cfg.vf_coef * jnp.mean(jnp.square(v - mb["target"]))
+        entropy = jnp.mean(tanh_gaussian_entropy(mean, log_std, key))
+        total = pi_loss + v_loss - cfg.entropy_cost * entropy
+        ratio = jnp.exp(log_prob - mb["log_prob"])
+        return total, {
+            "train/policy_loss": pi_loss,
+            "train/value_loss": v_loss,
+            "train/entropy": entropy,
+            "train/clip_fraction": jnp.mean(jnp.abs(ratio - 1.0) > cfg.clip_epsilon),
+            "train/approx_kl": jnp.mean(mb["log_prob"] - log_prob),
+        }
+
+    def step(state: PPOState) -> tuple[PPOState, dict]:
+        key, k_collect, k_sgd = jax.random.split(state.key, 3)
+        env_state, data, ep_metrics = collect(state.policy, state.env_state, k_collect)
+        flat = lambda x: x.reshape((batch,) + x.shape[3:])
+        if reward_fn is None:
+            reward = data.reward
+        else:
+            actions = jnp.tanh(data.raw_action)
+            reward = reward_fn(state.reward_params, flat(data.obs), flat(actions), flat(data.next_obs))
+            chex.assert_shape(reward, (batch,))
+            reward = reward.reshape(data.reward.shape)
+        reward = cfg.reward_scale * reward
+
+        # SGD uses the normaliser the rollout was collected with, so the first minibatch's ratio
+        # is exactly 1; the batch enters the statistics afterwards, for the next rollout.
+        normalizer = state.policy.normalizer
+        norm = lambda x: running_statistics.normalize(x, normalizer)
+        values = value_net.apply(state.value, norm(data.obs))
+        next_values = value_net.apply(state.value, norm(data.next_obs))
+        # GAE over the time axis (1) of every (unroll, env) pair.
+        gae_tb = jax.vmap(losses.gae, in_axes=(1, 1, 1, 1, 1, None, None), out_axes=1)  # over envs: [T, B]
+        gae_utb = jax.vmap(gae_tb, in_axes=(0, 0, 0, 0, 0, None, None))  # over unrolls: [U, T, B]
+        adv, target = gae_utb(reward, values, next_values, data.discount, data.done, cfg.gamma, cfg.gae_lambda)
+        sgd_data = {"obs": flat(data.obs), "raw_action": flat(data.raw_action), "log_prob": flat(data.log_prob),
+                    "advantage": flat(adv), "target": flat(target)}
+
+        def minibatch_step(carry, mb_and_key):
+            params, opt_state = carry
+            mb, k = mb_and_key
+            (_, metrics), grads = jax.value_and_grad(loss_fn, has_aux=True)(params, normalizer, mb, k)
+            upd, opt_state = opt.update(grads, opt_state, params)
+            return (optax.apply_updates(params, upd), opt_state), metrics
+
+        def epoch(carry, k):
+            k_perm, k_mb = jax.random.split(k)
+            perm = jax.random.permutation(k_perm, batch)
+            shuffled = jax.tree_util.tree_map(
+                lambda x: jnp.take(x, perm, axis=0).reshape((cfg.num_minibatches, minibatch) + x.shape[1:]), sgd_data
+            )
+            return jax.lax.scan(minibatch_step, carry, (shuffled, jax.random.split(k_mb, cfg.num_minibatches)))
+
+        (params, opt_state), metrics = jax.lax.scan(
+            epoch, ((state.policy.network, state.value), state.opt), jax.random.split(k_sgd, cfg.num_updates_per_batch)
+        )
+        metrics = jax.tree_util.tree_map(jnp.mean, metrics)
+        if cfg.normalize_observations:
+            normalizer = running_statistics.update(normalizer, data.obs)
+        env_steps = state.env_steps + batch
+        metrics = {**metrics, **ep_metrics, "train/env_steps": env_steps, "train/reward": jnp.mean(reward),
+                   "train/value": jnp.mean(values)}
+        new = state.replace(
+            policy=PolicyParams(normalizer=normalizer, network=params[0]),
+            value=params[1],
+            opt=opt_state,
+            env_state=env_state,
+            key=key,
+            env_steps=env_steps,
+            updates=state.updates + updates_per_step,
+        )
+        return new, metrics
+
+    return Agent(init=init, step=step, network=network, policy=lambda s: s.policy, config=cfg)
