@@ -1,0 +1,112 @@
+"""SAC: learns the pointmass from relabelled rewards, swaps reward params without recompiling,
+vmaps over seeds exactly, and rejects bad input at make."""
+
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import guitar_jax as gj
+from guitar_jax.agents import sac
+from guitar_jax.envs.wrapper import TrainEnv
+
+from agent_helpers import make_evaluator, pointmass_reward, random_return
+
+CFG = sac.SACConfig(
+    buffer_size=40_960,
+    batch_size=128,
+    train_freq=8,
+    grad_steps=16,
+    learning_starts=1024,
+    hidden=(64, 64),
+    learning_rate=1e-3,
+    lr_schedule="constant",
+    gamma=0.95,
+)
+NUM_ENVS = 16
+TRACES = {"reward_fn": 0}
+
+
+def counted_reward(params, obs, action, next_obs):
+    TRACES["reward_fn"] += 1  # a Python side effect: runs only when the step is (re)traced
+    return pointmass_reward(params, obs, action, next_obs)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    env = gj.make_env("pointmass")
+    venv = TrainEnv(env, num_envs=NUM_ENVS)
+    params = {"scale": jnp.float32(1.0), "shift": jnp.float32(0.0)}
+    agent = sac.make(CFG, venv, counted_reward, params)
+    return env, agent, jax.jit(agent.step), jax.jit(agent.init)
+
+
+def test_sac_learns_pointmass_and_swaps_reward_params(setup):
+    env, agent, step, init = setup
+    evaluate = make_evaluator(env, agent.network)
+    rand = random_return(env, jax.random.key(7))
+    state = init(jax.random.key(0))
+    before = float(evaluate(agent.policy(state), jax.random.key(1)))
+    t0 = time.perf_counter()
+    for _ in range(240):  # 30,720 env steps, 3,680 gradient steps
+        state, metrics = step(state)
+    after = float(evaluate(agent.policy(state), jax.random.key(1)))
+    print(f"SAC pointmass: random {rand:.1f}, init {before:.1f}, trained {after:.1f} "
+          f"({int(state.env_steps)} env steps, {time.perf_counter() - t0:.1f} s incl. compile)")
+    # A random policy scores about -130; reaching and holding the target scores above -25.
+    assert after > -30.0 and after > 0.3 * rand, (rand, before, after)
+    # The first update comes in the step that brings env_steps to learning_starts.
+    assert int(state.learner.grad_steps) == (240 - CFG.learning_starts // (CFG.train_freq * NUM_ENVS) + 1) * CFG.grad_steps
+
+    # Relabelling uses state.reward_params at every gradient step; new values do not retrace.
+    traces = TRACES["reward_fn"]
+    state = state.replace(reward_params={"scale": jnp.float32(0.0), "shift": jnp.float32(3.0)})
+    state, metrics = step(state)
+    np.testing.assert_allclose(metrics["train/reward"], 3.0 * CFG.reward_scale, rtol=1e-6)
+    assert TRACES["reward_fn"] == traces
+
+
+def test_vmap_over_seeds_matches_separate_runs(setup):
+    _, agent, step, init = setup
+    keys = jax.random.split(jax.random.key(3), 4)
+    # Up to and including the first step with gradient updates (env_steps == learning_starts).
+    n_steps = CFG.learning_starts // (CFG.train_freq * NUM_ENVS)
+    vstep = jax.jit(jax.vmap(agent.step))
+    states = jax.vmap(agent.init)(keys)
+    for _ in range(n_steps):
+        states, vmetrics = vstep(states)
+    assert int(states.learner.grad_steps[0]) == CFG.grad_steps
+    for i, key in enumerate(keys):
+        state = init(key)
+        for _ in range(n_steps):
+            state, metrics = step(state)
+        pick = lambda tree: jax.tree_util.tree_map(lambda x: x[i], tree)
+        # Experience and statistics: the same to float rounding.
+        for a, b in zip(jax.tree_util.tree_leaves(pick(states.replay)), jax.tree_util.tree_leaves(state.replay)):
+            np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(pick(states.learner.policy.normalizer.mean), state.learner.policy.normalizer.mean,
+                                   rtol=1e-6, atol=1e-6)
+        for name in ("train/critic_loss", "train/actor_loss", "train/q", "train/alpha", "train/episode_return"):
+            np.testing.assert_allclose(vmetrics[name][i], metrics[name], rtol=1e-3, err_msg=name)
+        # Weights after 16 Adam steps: batched and single matmuls round differently, and Adam's
+        # first steps move a weight by about +-lr whatever the size of its gradient, so a
+        # gradient at rounding level (a nearly dead ReLU) can differ by up to ~lr per step.
+        for a, b in zip(jax.tree_util.tree_leaves(pick(states.learner)), jax.tree_util.tree_leaves(state.learner)):
+            np.testing.assert_allclose(a, b, rtol=1e-3, atol=2 * CFG.learning_rate)
+
+
+def test_bad_reward_fn_shape_fails_at_make():
+    venv = TrainEnv(gj.make_env("pointmass"), num_envs=4)
+    wrong = lambda p, obs, a, nobs: jnp.zeros((obs.shape[0], 1))
+    with pytest.raises(ValueError, match=r"shape \[N\] = \(128,\).*got \(128, 1\)"):
+        sac.make(CFG, venv, wrong, {})
+    with pytest.raises(ValueError, match="failed to trace"):
+        sac.make(CFG, venv, lambda p, obs, a, nobs: obs @ jnp.ones((7,)), {})
+    with pytest.raises(ValueError, match="buffer_size=100"):
+        sac.make(sac.SACConfig(buffer_size=100, train_freq=64), venv)
+    with pytest.raises(ValueError, match="tau"):
+        sac.make(sac.SACConfig(tau=0.0), venv)
+    with pytest.raises(ValueError, match="reward_params"):
+        sac.make(CFG, venv, None, {"scale": 1.0})
