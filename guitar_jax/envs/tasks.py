@@ -103,9 +103,9 @@ class HumanoidRun(Task):
         return qpos, qvel, self.default_goal(key)
 
     def observation(self, data, goal):
-        impl = getattr(data, "_impl", data)  # mjx >= 3.4 keeps cinert / cvel on the JAX impl
+        impl = getattr(data, "_impl", data)  # mjx 3.17 keeps cinert on the JAX impl
         return jnp.concatenate([
-            data.qpos[2:], data.qvel, impl.cinert[1:].ravel(), impl.cvel[1:].ravel(), data.qfrc_actuator[6:],
+            data.qpos[2:], data.qvel, impl.cinert[1:].ravel(), data.cvel[1:].ravel(), data.qfrc_actuator[6:],
         ]).astype(F32)
 
     def _com(self, data):

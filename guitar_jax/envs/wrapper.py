@@ -38,6 +38,8 @@ class TrainEnv:
         self.resets = resets
         self.alpha = float(alpha)
         self.episode_length = int(episode_length or env.episode_length)
+        # Envs reset per chunk when episodes end (see _auto_reset); B/16 fits typical end rates.
+        self.reset_chunk = max(1, num_envs // 16)
         if self.episode_length <= 0:
             raise ValueError(f"episode_length must be > 0, got {self.episode_length}")
 
@@ -93,21 +95,35 @@ class TrainEnv:
         return [k for k in info if k not in wrapper]
 
     def _auto_reset(self, state: State) -> State:
-        rng = state.info["rng"]
-        reset_keys, carry_keys = jax.vmap(jax.random.split, out_axes=1)(rng)
-        fresh = jax.vmap(self._reset_one)(reset_keys)
-        done = state.done > 0
+        """Resets the done envs in chunks of `reset_chunk`, so the cost follows how many ended.
 
-        def pick(new, old):
-            return jnp.where(done.reshape(done.shape + (1,) * (old.ndim - 1)), new, old)
+        A full-batch reset would run `mjx.forward` on all B envs whenever any one ends; with
+        B = 256 and humanoid falls that is every step. Chunks gather up to K done envs with
+        `nonzero(size=K)`, reset them, and scatter back (`mode='drop'` skips the padding).
+        """
+        batch, chunk = self.num_envs, self.reset_chunk
+        env_keys = self._env_keys(state.info)
 
-        env_info = {k: state.info[k] for k in self._env_keys(state.info)}
-        merged = jax.tree.map(pick, (fresh.pipeline_state, fresh.obs, fresh.info),
-                              (state.pipeline_state, state.obs, env_info))
-        info = {**state.info, **merged[2], "rng": carry_keys}
+        def body(carry):
+            s, remaining = carry
+            idx = jnp.nonzero(remaining, size=chunk, fill_value=batch)[0]
+            rng = s.info["rng"][jnp.minimum(idx, batch - 1)]
+            reset_keys, carry_keys = jax.vmap(jax.random.split, out_axes=1)(rng)
+            fresh = jax.vmap(self._reset_one)(reset_keys)
+
+            def put(old, new):
+                return old.at[idx].set(new, mode="drop")
+
+            ps = jax.tree.map(put, s.pipeline_state, fresh.pipeline_state)
+            env_info = jax.tree.map(put, {k: s.info[k] for k in env_keys}, fresh.info)
+            info = {**s.info, **env_info, "rng": put(s.info["rng"], carry_keys)}
+            s = s.replace(pipeline_state=ps, obs=put(s.obs, fresh.obs), info=info)
+            return s, remaining.at[idx].set(False, mode="drop")
+
         # episode_return / episode_length keep the finished episode's totals on this step; the
         # next step starts counting from zero for the envs that reset.
-        return state.replace(pipeline_state=merged[0], obs=merged[1], info=info)
+        state, _ = jax.lax.while_loop(lambda c: jnp.any(c[1]), body, (state, state.done > 0))
+        return state
 
     def transition(self, prev: State, action: jax.Array, state: State) -> Transition:
         """The Transition of the step prev --action--> state (next_obs before auto-reset)."""

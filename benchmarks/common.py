@@ -1,0 +1,67 @@
+"""Helpers shared by the benchmarks: timing, machine description, result files."""
+
+import datetime
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import jax
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def machine() -> str:
+    """A short machine label, e.g. 'cpu2-AMD-EPYC' or 'gpu-NVIDIA-H100-80GB-HBM3'."""
+    dev = jax.devices()[0]
+    if dev.platform == "gpu":
+        return "gpu-" + dev.device_kind.replace(" ", "-")
+    cpu = platform.processor() or "cpu"
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"cpu{os.cpu_count()}-" + "-".join(cpu.split()[:3])
+
+
+def best_time(fn, *args, repeats: int = 3) -> float:
+    """Fastest wall-clock seconds of `fn(*args)` over `repeats` runs, after one warm-up (compile)."""
+    jax.block_until_ready(fn(*args))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def best_times(fns: dict, rounds: int = 5) -> dict:
+    """Fastest seconds of each zero-argument callable, timed in alternation over `rounds`.
+
+    Alternating the candidates inside one run means a burst of load on this shared machine hits
+    all of them alike, so their ratio stays meaningful.
+    """
+    for fn in fns.values():
+        jax.block_until_ready(fn())
+    best = {name: float("inf") for name in fns}
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn())
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return best
+
+
+def write_result(name: str, payload: dict) -> Path:
+    """Writes benchmarks/results/<name>-<machine>-<date>.json and returns its path."""
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    stamp = datetime.date.today().isoformat()
+    payload = {"benchmark": name, "machine": machine(), "date": stamp, "jax": jax.__version__,
+               "devices": [d.device_kind for d in jax.devices()], **payload}
+    path = RESULTS / f"{name}-{machine()}-{stamp}.json"
+    path.write_text(json.dumps(payload, indent=2))
+    return path
