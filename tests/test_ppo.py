@@ -1,0 +1,98 @@
+"""PPO: learns the pointmass, vmaps over seeds exactly, relabels rollouts, rejects bad input at make."""
+
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import guitar_jax as gj
+from guitar_jax.agents import ppo
+from guitar_jax.envs.wrapper import TrainEnv
+
+from agent_helpers import make_evaluator, pointmass_reward, random_return
+
+# Observation normalisation is off here: on this unbounded plane early policies drift far, and
+# statistics over that drift hurt (Brax's own PPO, same settings, 256k steps: -70 with
+# normalisation, -26 without). SAC's test covers the normaliser.
+CFG = ppo.PPOConfig(
+    unroll_length=10,
+    num_unrolls=4,
+    num_minibatches=8,
+    num_updates_per_batch=4,
+    gamma=0.95,
+    reward_scale=1.0,
+    policy_hidden=(64, 64),
+    value_hidden=(64, 64),
+    learning_rate=3e-4,
+    entropy_cost=1e-3,
+    clip_epsilon=0.2,
+    normalize_observations=False,
+)
+NUM_ENVS = 64
+
+
+@pytest.fixture(scope="module")
+def setup():
+    env = gj.make_env("pointmass")
+    agent = ppo.make(CFG, TrainEnv(env, num_envs=NUM_ENVS))
+    return env, agent, jax.jit(agent.step), jax.jit(agent.init)
+
+
+def test_ppo_learns_pointmass(setup):
+    env, agent, step, init = setup
+    evaluate = make_evaluator(env, agent.network)
+    rand = random_return(env, jax.random.key(7))
+    state = init(jax.random.key(0))
+    t0 = time.perf_counter()
+    for _ in range(100):  # 256,000 env steps, 3,200 minibatch updates
+        state, metrics = step(state)
+    after = float(evaluate(agent.policy(state), jax.random.key(1)))
+    print(f"PPO pointmass: random {rand:.1f}, trained {after:.1f} ({int(state.env_steps)} env steps, "
+          f"{time.perf_counter() - t0:.1f} s incl. compile)")
+    # A random policy scores about -130; reaching and holding the target scores above -25.
+    assert after > -50.0 and after > 0.4 * rand, (rand, after)
+    assert int(state.updates) == 100 * CFG.num_minibatches * CFG.num_updates_per_batch
+
+
+def test_vmap_over_seeds_matches_separate_runs(setup):
+    _, agent, step, init = setup
+    keys = jax.random.split(jax.random.key(3), 4)
+    states, vmetrics = jax.jit(jax.vmap(agent.step))(jax.vmap(agent.init)(keys))
+    for i, key in enumerate(keys):
+        state, metrics = step(init(key))
+        pick = lambda tree: jax.tree_util.tree_map(lambda x: x[i], tree)
+        # The rollout ran on the initial weights: the same to float rounding.
+        np.testing.assert_allclose(states.env_state.obs[i], state.env_state.obs, rtol=1e-5, atol=1e-6)
+        for name in ("train/policy_loss", "train/value_loss", "train/entropy", "train/reward"):
+            np.testing.assert_allclose(vmetrics[name][i], metrics[name], rtol=1e-3, atol=1e-6, err_msg=name)
+        # Weights after 32 Adam steps: batched and single matmuls round differently and Adam's
+        # first steps move a weight by about +-lr even for a rounding-level gradient.
+        for a, b in zip(jax.tree_util.tree_leaves(pick((states.policy, states.value))),
+                        jax.tree_util.tree_leaves((state.policy, state.value))):
+            np.testing.assert_allclose(a, b, rtol=1e-3, atol=2 * CFG.learning_rate)
+
+
+def test_reward_fn_relabels_rollouts():
+    env = gj.make_env("pointmass")
+    venv = TrainEnv(env, num_envs=4)
+    cfg = ppo.PPOConfig(unroll_length=4, num_unrolls=1, num_minibatches=2, num_updates_per_batch=1,
+                        policy_hidden=(8,), value_hidden=(8,), reward_scale=2.0)
+    agent = ppo.make(cfg, venv, pointmass_reward, {"scale": jnp.float32(0.0), "shift": jnp.float32(3.0)})
+    # Tracing only (no MJX compile): the relabelled mean reward is shift * reward_scale.
+    out = jax.eval_shape(agent.step, jax.eval_shape(agent.init, jax.random.key(0)))
+    assert out[1]["train/reward"].shape == ()
+    state, metrics = jax.jit(agent.step)(jax.jit(agent.init)(jax.random.key(0)))
+    np.testing.assert_allclose(metrics["train/reward"], 6.0, rtol=1e-6)
+
+
+def test_bad_sizes_fail_at_make():
+    venv = TrainEnv(gj.make_env("pointmass"), num_envs=6)
+    with pytest.raises(ValueError, match=r"num_minibatches=7 .* 1 \* 5 \* 6 = 30"):
+        ppo.make(ppo.PPOConfig(unroll_length=5, num_unrolls=1, num_minibatches=7), venv)
+    wrong = lambda p, obs, a, nobs: jnp.zeros((obs.shape[0], 2))
+    with pytest.raises(ValueError, match=r"shape \[N\] = \(30,\).*got \(30, 2\)"):
+        ppo.make(ppo.PPOConfig(unroll_length=5, num_unrolls=1, num_minibatches=5), venv, wrong, {})
+    with pytest.raises(ValueError, match="gae_lambda"):
+        ppo.make(ppo.PPOConfig(gae_lambda=1.5), venv)
