@@ -21,6 +21,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
+from guitar_jax.resets import ModelMismatchError
 from guitar_jax.types import Transition
 
 FORMAT_VERSION = 1
@@ -48,8 +49,10 @@ class DatasetError(ValueError):
     """A dataset file or array set that is unreadable or inconsistent; the message names both."""
 
 
-class EnvMismatchError(ValueError):
-    """A dataset recorded on a different model than the env it is used with."""
+class EnvMismatchError(ModelMismatchError):
+    """A dataset recorded on a different model than the env it is used with.
+
+    A `ModelMismatchError`, like the reset buffer's, so callers catch one type for both."""
 
 
 def package_version() -> str:
