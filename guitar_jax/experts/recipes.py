@@ -1,0 +1,58 @@
+"""How each shipped policy is trained: env, budget and PPO hyperparameters.
+
+Locomotion recipes are Brax's published PPO settings for Ant and Humanoid (brax/training/
+learner configs): 4096 / 2048 envs, unroll 5 / 10, 32 minibatches, reward scale 10 / 0.1.
+Maze recipes add potential-based shaping (experts/shaping.py) and exploring starts along the
+start-goal path, because the sparse success reward alone is not found within a GPU-minute budget.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from guitar_jax.agents.ppo import PPOConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class Recipe:
+    """env: variant trained on; env_steps: budget; num_envs: batch of the TrainEnv;
+    ppo: PPOConfig; shaping_scale: Phi = -scale * geodesic distance (mazes, else None);
+    path_start_alpha: probability of a reset to a random point of the start-goal path (mazes);
+    eval_episodes: episodes of the final evaluation."""
+
+    env: str
+    env_steps: int
+    num_envs: int
+    ppo: PPOConfig
+    shaping_scale: float | None = None
+    path_start_alpha: float = 0.0
+    eval_episodes: int = 64
+
+
+_ANT_PPO = PPOConfig()  # the defaults are Brax's Ant setting
+_HUMANOID_PPO = PPOConfig(unroll_length=10, num_unrolls=16, num_minibatches=32, num_updates_per_batch=8,
+                          entropy_cost=1e-3, reward_scale=0.1)
+_MAZE_PPO = PPOConfig(gamma=0.99, reward_scale=1.0)
+_POINTMASS_PPO = PPOConfig(unroll_length=10, num_unrolls=4, num_minibatches=8, num_updates_per_batch=4,
+                           gamma=0.95, reward_scale=1.0, policy_hidden=(64, 64), value_hidden=(64, 64))
+
+RECIPES: dict[str, Recipe] = {
+    # The small CPU task of the tests and the CPU demo (trains in under a minute on 2 cores).
+    "pointmass": Recipe("pointmass", 2_000_000, 64, _POINTMASS_PPO),
+    # Experts on the default bodies, and the realizable policies pi* on the modified bodies.
+    "ant": Recipe("ant", 60_000_000, 4096, _ANT_PPO),
+    "ant_long_legs": Recipe("ant_long_legs", 60_000_000, 4096, _ANT_PPO),
+    "humanoid": Recipe("humanoid", 80_000_000, 2048, _HUMANOID_PPO),
+    "humanoid_long_thigh": Recipe("humanoid_long_thigh", 80_000_000, 2048, _HUMANOID_PPO),
+    # Maze experts (success >= 90% wanted), shaped, with exploring starts.
+    "antmaze_umaze": Recipe("antmaze_umaze", 80_000_000, 4096, _MAZE_PPO, shaping_scale=1.0, path_start_alpha=0.5),
+    "antmaze_block_expert": Recipe("antmaze_block_expert", 80_000_000, 4096, _MAZE_PPO, shaping_scale=1.0,
+                                   path_start_alpha=0.5),
+    "antmaze_block": Recipe("antmaze_block", 80_000_000, 4096, _MAZE_PPO, shaping_scale=1.0, path_start_alpha=0.5),
+}
+
+
+def get_recipe(name: str) -> Recipe:
+    if name not in RECIPES:
+        raise KeyError(f"no expert recipe '{name}'; valid: {', '.join(sorted(RECIPES))}")
+    return RECIPES[name]

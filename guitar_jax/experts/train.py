@@ -1,0 +1,147 @@
+"""Trains a shipped policy on its env's ground-truth reward with our own PPO, and records provenance.
+
+    python -m guitar_jax.experts.train ant                      # writes guitar_jax/experts/params/ant.msgpack
+    python -m guitar_jax.experts.train pointmass --out /tmp/pm  # anywhere else
+    python -m guitar_jax.experts.train antmaze_umaze --time-budget 300 --steps 50000000
+
+The policy file's meta (and a <name>.json beside it) holds the provenance record: command, env
+steps, wall-clock, device, evaluation (IQM-free plain mean over `eval_episodes` deterministic
+episodes from the env's start distribution), the random policy's return, and the env fingerprint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import json
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from guitar_jax.agents import ppo
+from guitar_jax.agents.policy import save_policy
+from guitar_jax.envs import make_env
+from guitar_jax.envs.wrapper import TrainEnv
+from guitar_jax.evaluate import make_evaluator
+from guitar_jax.experts.recipes import Recipe, get_recipe
+from guitar_jax.resets import ResetBuffer
+
+PARAMS_DIR = Path(__file__).resolve().parent / "params"
+
+
+def build_agent(recipe: Recipe, seed: int):
+    """(agent, env) of a recipe: PPO on a TrainEnv, shaped and with path starts for mazes."""
+    env = make_env(recipe.env)
+    resets, alpha = None, 0.0
+    reward_fn = reward_params = None
+    if recipe.shaping_scale is not None:
+        from guitar_jax.experts.shaping import make_maze_shaping, path_starts
+
+        if env.spec.maze is None:
+            raise ValueError(f"recipe for '{recipe.env}' asks for maze shaping but the env has no maze")
+        reward_fn, reward_params, _ = make_maze_shaping(env.spec.maze, recipe.shaping_scale, recipe.ppo.gamma)
+        if recipe.path_start_alpha > 0:
+            qpos, qvel = path_starts(env, 65_536, seed)
+            resets = ResetBuffer.create(env, qpos, qvel)
+            alpha = recipe.path_start_alpha
+    venv = TrainEnv(env, recipe.num_envs, resets=resets, alpha=alpha)
+    cfg = dataclasses.replace(recipe.ppo, total_env_steps=recipe.env_steps)
+    return ppo.make(cfg, venv, reward_fn, reward_params), env
+
+
+def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: float | None = None,
+          log_every: int = 10, log=print) -> tuple:
+    """Trains recipe `name`; returns (network, policy params, provenance dict).
+
+    Stops at `env_steps` (default the recipe's) or once `time_budget` seconds of training have
+    passed, whichever comes first; the provenance says which.
+    """
+    recipe = get_recipe(name)
+    if env_steps is not None:
+        recipe = dataclasses.replace(recipe, env_steps=int(env_steps))
+    agent, env = build_agent(recipe, seed)
+    per_step = agent.config.num_unrolls * agent.config.unroll_length * recipe.num_envs
+    n_steps = max(1, recipe.env_steps // per_step)
+
+    def many(state, _):
+        return agent.step(state)
+
+    chunk = max(1, min(log_every, n_steps))
+    run_chunk = jax.jit(lambda s: jax.lax.scan(many, s, None, length=chunk), donate_argnums=0)
+    t0 = time.perf_counter()
+    state = jax.jit(agent.init)(jax.random.key(seed))
+    state, metrics = run_chunk(state)
+    jax.block_until_ready(state)
+    compile_s = time.perf_counter() - t0
+    log(f"[{name}] compiled + first {chunk} steps in {compile_s:.1f} s; {per_step} env steps per PPO step")
+    t_train, done, stopped = time.perf_counter(), chunk, "env_steps"
+    while done < n_steps:
+        state, metrics = run_chunk(state)
+        done += chunk
+        ret = float(np.nanmean(metrics["train/episode_return"])) if np.any(metrics["train/episodes"] > 0) else float("nan")
+        elapsed = time.perf_counter() - t_train
+        log(f"[{name}] {int(state.env_steps):>11,d} env steps  return {ret:9.2f}  "
+            f"{(done - chunk) * per_step / max(elapsed, 1e-9):,.0f} steps/s")
+        if time_budget is not None and time.perf_counter() - t0 > time_budget:
+            stopped = "time_budget"
+            break
+    wall = time.perf_counter() - t0
+    params = agent.policy(state)
+
+    evaluate = make_evaluator(env, agent.network, recipe.eval_episodes)
+    ev = jax.device_get(evaluate(params, jax.random.key(seed + 1)))
+    rnd = jax.device_get(make_evaluator(env, None, recipe.eval_episodes)(None, jax.random.key(seed + 1)))
+    device = jax.devices()[0]
+    prov = {
+        "name": name, "env": recipe.env, "fingerprint": env.fingerprint,
+        "command": " ".join(["python -m guitar_jax.experts.train"] + sys.argv[1:]) if sys.argv[0].endswith("train.py")
+        else f"guitar_jax.experts.train.train({name!r}, seed={seed})",
+        "seed": seed, "env_steps": int(state.env_steps), "stopped_by": stopped, "wall_clock_s": round(wall, 1),
+        "compile_s": round(compile_s, 1), "device": f"{device.platform}: {device.device_kind}",
+        "date": datetime.date.today().isoformat(), "recipe": _recipe_dict(recipe),
+        "eval_episodes": recipe.eval_episodes,
+        "eval_return": float(ev["eval/return"]), "eval_return_std": float(ev["eval/return_std"]),
+        "eval_episode_length": float(ev["eval/episode_length"]), "eval_success": float(ev["eval/success"]),
+        "random_return": float(rnd["eval/return"]), "random_success": float(rnd["eval/success"]),
+    }
+    log(f"[{name}] done: {prov['env_steps']:,d} env steps in {wall:.0f} s; eval return {prov['eval_return']:.2f} "
+        f"(random {prov['random_return']:.2f}), success {prov['eval_success']:.2f}, length {prov['eval_episode_length']:.0f}")
+    return agent.network, params, prov
+
+
+def _recipe_dict(recipe: Recipe) -> dict:
+    d = dataclasses.asdict(recipe)
+    d["ppo"] = {k: list(v) if isinstance(v, tuple) else v for k, v in d["ppo"].items()}
+    return d
+
+
+def save(out_dir: Path, network, params, prov: dict) -> Path:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{prov['name']}.msgpack"
+    save_policy(path, network, params, meta=prov)
+    (out_dir / f"{prov['name']}.json").write_text(json.dumps(prov, indent=2) + "\n")
+    return path
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m guitar_jax.experts.train", description=__doc__.split("\n")[0])
+    p.add_argument("names", nargs="+", help="recipes to train (see guitar_jax/experts/recipes.py)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, default=None, help="env steps (default: the recipe's)")
+    p.add_argument("--time-budget", type=float, default=None, help="seconds per policy, compile included")
+    p.add_argument("--out", type=Path, default=PARAMS_DIR, help=f"folder for <name>.msgpack/.json (default {PARAMS_DIR})")
+    args = p.parse_args(argv)
+    for name in args.names:
+        get_recipe(name)  # fail on a bad name before any training
+    for name in args.names:
+        network, params, prov = train(name, args.seed, args.steps, args.time_budget, log=lambda m: print(m, flush=True))
+        print(f"wrote {save(args.out, network, params, prov)}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
