@@ -1,0 +1,248 @@
+"""One frozen, validated config per run: variant spec + algorithm + preset + overrides.
+
+    cfg = load_config("guitar", env="ant_long_legs", preset="cpu", overrides={"sac.batch_size": 512})
+
+Layers, later ones winning: configs/base.toml, configs/presets/<preset>.toml, the env's table
+in configs/envs.toml, configs/algos/<algo>.toml, then `overrides` (dotted keys, as `--set`).
+"""
+
+import dataclasses
+import json
+import tomllib
+import typing
+from typing import Any
+
+from guitar_jax.agents.bc import BCConfig
+from guitar_jax.agents.ppo import PPOConfig
+from guitar_jax.agents.sac import SACConfig
+from guitar_jax.irl.discriminator import DiscriminatorConfig
+from guitar_jax.paths import data_dir
+
+ALGOS = ("guitar", "filter", "mm", "bc", "bc_mix")
+RESETS = ("start", "expert", "offline", "mix")
+
+
+class ConfigError(ValueError):
+    """A config value, key, preset or algorithm name is invalid; the message names the fix."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """Everything one run needs. Field comments are the `--help` of `--set` keys."""
+
+    env: str = "humanoid_long_thigh"  # learner env (a registered variant)
+    algo: str = "guitar"  # guitar | filter | mm | bc | bc_mix
+    preset: str = "cpu"  # cpu | paper
+    solver: str = "sac"  # policy solver of the IRL loop: sac | ppo
+    seed: int = 0  # first seed; seeds run vmapped in one process
+    seeds: int = 1  # number of seeds
+    total_env_steps: int = 1_000_000  # actor env steps of the solver, per seed
+    num_envs: int = 16  # parallel envs of the solver
+    reset: str = "start"  # solver reset distribution: start | expert | offline | mix
+    reset_mode: str = "state"  # state (set qpos/qvel) | bc_rollin (roll a BC policy in; no generative model)
+    alpha: float = 0.5  # probability that a reset uses the reset distribution instead of the start
+    expert_data: str = ""  # dataset setting of expert (s, a) (guitar_jax.data settings)
+    offline_data: str = ""  # dataset setting of offline (s, a) from a realizable policy
+    expert_policy: str = ""  # shipped policy name for the expert reference line
+    realizable_policy: str = ""  # shipped policy name of pi* on the learner env (reference line)
+    disc_every: int = 10_000  # solver env steps between discriminator updates
+    learner_trajectories: int = 4  # learner episodes from the start distribution per disc update
+    eval_every: int = 50_000  # solver env steps between evaluations
+    eval_episodes: int = 10  # episodes per evaluation
+    rollin_states: int = 20_000  # reset-buffer size of BC roll-in states (reset_mode=bc_rollin)
+    checkpoint_every: int = 1  # evaluations between checkpoints
+    disc: DiscriminatorConfig = DiscriminatorConfig()
+    sac: SACConfig = SACConfig()
+    ppo: PPOConfig = PPOConfig()
+    bc: BCConfig = BCConfig()
+
+    def validate(self) -> "Config":
+        import guitar_jax as gj
+
+        if self.env not in gj.list_envs():
+            raise ConfigError(f"env '{self.env}' is unknown; valid envs: {', '.join(gj.list_envs())}")
+        _one_of("algo", self.algo, ALGOS)
+        _one_of("solver", self.solver, ("sac", "ppo"))
+        _one_of("reset", self.reset, RESETS)
+        _one_of("reset_mode", self.reset_mode, ("state", "bc_rollin"))
+        if not 0.0 <= self.alpha <= 1.0:
+            raise ConfigError(f"alpha must lie in [0, 1] (probability of a reset-distribution reset), got {self.alpha}")
+        for name in ("seeds", "total_env_steps", "num_envs", "disc_every", "learner_trajectories", "eval_every",
+                     "eval_episodes", "rollin_states", "checkpoint_every"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.algo != "bc" and not self.expert_data:
+            raise ConfigError(f"expert_data is empty for env '{self.env}': set it in configs/envs.toml or with --set")
+        if self.reset in ("offline", "mix") or self.algo == "bc_mix":
+            if not self.offline_data:
+                raise ConfigError(f"reset '{self.reset}' / algo '{self.algo}' needs offline_data; set --set offline_data=...")
+        self.sac.validate()
+        self.ppo.validate()
+        return self
+
+    def to_dict(self) -> dict:
+        return _to_dict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+
+def _one_of(name, value, allowed):
+    if value not in allowed:
+        raise ConfigError(f"{name} '{value}' is unknown; valid values: {', '.join(allowed)}")
+
+
+def _to_dict(obj) -> dict:
+    out = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        out[f.name] = _to_dict(v) if dataclasses.is_dataclass(v) else (list(v) if isinstance(v, tuple) else v)
+    return out
+
+
+def valid_keys(obj=None, prefix: str = "") -> list[str]:
+    """Every dotted key `--set` accepts."""
+    obj = Config() if obj is None else obj
+    keys = []
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        keys += valid_keys(v, f"{prefix}{f.name}.") if dataclasses.is_dataclass(v) else [prefix + f.name]
+    return keys
+
+
+def _coerce(key: str, template: Any, value: Any, hint: Any) -> Any:
+    """value (from TOML or a `--set` string) as the type of the field it replaces."""
+    if isinstance(value, str) and not isinstance(template, str):
+        text = value.strip()
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError:
+            if text.lower() in ("none", "null"):
+                value = None
+            elif "," in text:
+                value = [json.loads(x) if x.strip().lstrip("-").replace(".", "", 1).isdigit() else x.strip()
+                         for x in text.split(",")]
+            else:
+                value = text  # e.g. features=state
+    if value is None:
+        return None
+    if isinstance(template, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key} must be true or false, got {value!r}")
+        return value
+    if isinstance(template, int) and not isinstance(template, bool):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise ConfigError(f"{key} must be an integer, got {value!r}")
+        return value
+    if isinstance(template, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{key} must be a number, got {value!r}")
+        return float(value)
+    if isinstance(value, list):
+        return tuple(value)
+    return value
+
+
+def apply_overrides(cfg, overrides: dict[str, Any], source: str = "--set"):
+    """A copy of cfg with dotted-key overrides applied; unknown keys list the valid ones."""
+    nested: dict[str, dict] = {}
+    changes = {}
+    fields = {f.name: f for f in dataclasses.fields(cfg)}
+    for key, value in overrides.items():
+        head, _, rest = key.partition(".")
+        if head not in fields:
+            raise ConfigError(f"{source}: unknown key '{key}'; valid keys: {', '.join(valid_keys())}")
+        current = getattr(cfg, head)
+        if rest:
+            if not dataclasses.is_dataclass(current):
+                raise ConfigError(f"{source}: '{head}' has no sub-keys (got '{key}')")
+            nested.setdefault(head, {})[rest] = value
+        elif dataclasses.is_dataclass(current):
+            if not isinstance(value, dict):
+                raise ConfigError(f"{source}: '{key}' is a section; set its keys, e.g. {key}.{dataclasses.fields(current)[0].name}=...")
+            nested.setdefault(head, {}).update(value)
+        else:
+            changes[head] = _coerce(key, current, value, fields[head].type)
+    for head, sub in nested.items():
+        try:
+            changes[head] = apply_overrides(getattr(cfg, head), sub, source)
+        except ConfigError as err:
+            raise ConfigError(str(err).replace("unknown key '", f"unknown key '{head}.", 1)) from None
+    try:
+        return dataclasses.replace(cfg, **changes)
+    except ValueError as err:  # a sub-config's own validation
+        raise ConfigError(f"{source}: {err}") from None
+
+
+def _flatten(table: dict, prefix: str = "") -> dict[str, Any]:
+    out = {}
+    for k, v in table.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[prefix + k] = v
+    return out
+
+
+def _read(path) -> dict:
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from err
+
+
+def presets() -> list[str]:
+    return sorted(p.stem for p in (data_dir("configs") / "presets").glob("*.toml"))
+
+
+def load_config(algo: str = "guitar", env: str = "humanoid_long_thigh", preset: str = "cpu",
+                overrides: dict[str, Any] | None = None) -> Config:
+    """The validated config of one run (see the module docstring for the layers)."""
+    root = data_dir("configs")
+    _one_of("algo", algo, ALGOS)
+    if preset not in presets():
+        raise ConfigError(f"preset '{preset}' is unknown; valid presets: {', '.join(presets())}")
+    cfg = Config(env=env, algo=algo, preset=preset)
+    layers = [(root / "base.toml", _read(root / "base.toml")),
+              (root / "presets" / f"{preset}.toml", _read(root / "presets" / f"{preset}.toml"))]
+    envs_table = _read(root / "envs.toml")
+    import guitar_jax as gj
+    if env not in gj.list_envs():
+        raise ConfigError(f"env '{env}' is unknown; valid envs: {', '.join(gj.list_envs())}")
+    env_layer = dict(envs_table.get(env, {}))
+    by_preset = env_layer.pop("preset", {}).get(preset, {})
+    layers += [(root / "envs.toml", env_layer), (root / "envs.toml", by_preset),
+               (root / "algos" / f"{algo}.toml", _read(root / "algos" / f"{algo}.toml"))]
+    # An algorithm may pick its reset per env (e.g. GUITAR: offline states or the expert+offline mix).
+    algo_env = envs_table.get(env, {}).get("algo", {}).get(algo, {})
+    layers.append((root / "envs.toml", algo_env))
+    for path, table in layers:
+        table = {k: v for k, v in table.items() if k != "algo"}
+        cfg = apply_overrides(cfg, _flatten(table), source=str(path))
+    if overrides:
+        cfg = apply_overrides(cfg, overrides)
+    return cfg.validate()
+
+
+def config_from_dict(saved: dict, source: str = "config.json") -> Config:
+    """The Config written by `Config.to_json` (a run folder's config.json), validated."""
+    return apply_overrides(Config(), _flatten(saved), source=source).validate()
+
+
+def parse_sets(items: list[str]) -> dict[str, str]:
+    """`["a.b=1", "c=x"]` -> `{"a.b": "1", "c": "x"}`."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set expects key=value, got '{item}'; valid keys: {', '.join(valid_keys())}")
+        out[key.strip()] = value
+    return out
+
+
+def diff(a: Config, b: Config) -> dict[str, tuple]:
+    """Dotted keys whose values differ between two configs."""
+    fa, fb = _flatten(a.to_dict()), _flatten(b.to_dict())
+    return {k: (fa.get(k), fb.get(k)) for k in sorted(set(fa) | set(fb)) if fa.get(k) != fb.get(k)}
