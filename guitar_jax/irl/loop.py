@@ -1,0 +1,141 @@
+"""The IRL loop: solver steps on reward -f under a reset distribution, then a no-regret step on f.
+
+    algo = gj.irl.make(cfg, env, expert=expert_ds, resets=gj.resets.from_dataset(offline_ds, env))
+    state = algo.init(jax.random.key(0))
+    state, metrics = jax.jit(algo.step)(state)                    # one outer iteration
+    states = jax.vmap(algo.init)(jax.random.split(key, 8))        # eight seeds at once
+    states, metrics = jax.jit(jax.vmap(algo.step))(states)
+
+One outer iteration (`step`):
+  1. `solver_calls` calls of the solver's step (SAC or PPO, `cfg.solver`), `cfg.disc_every` env
+     steps in all, on reward r = -f(s, a) with resets drawn from `resets` with probability alpha;
+  2. `cfg.learner_trajectories` learner episodes from the start distribution (stochastic policy);
+  3. one discriminator update against expert (s, a), lr decaying over the outer iterations.
+MM, FILTER and GUITAR differ only in `resets` (start states, expert states, offline states).
+"""
+
+import dataclasses
+import functools
+from typing import Any, Callable, NamedTuple
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from guitar_jax.agents import ppo, sac
+from guitar_jax.agents.policy import PolicyNetwork, PolicyParams
+from guitar_jax.envs.wrapper import TrainEnv
+from guitar_jax.irl import discriminator as disc_lib
+from guitar_jax.resets import ResetBuffer
+
+
+@flax.struct.dataclass
+class IRLState:
+    """solver: the SAC/PPO state (its reward_params are f's params); disc: DiscState;
+    key: PRNG key; iteration: [] int32 outer iterations done."""
+
+    solver: Any
+    disc: disc_lib.DiscState
+    key: jax.Array
+    iteration: jax.Array
+
+    @property
+    def env_steps(self) -> jax.Array:
+        return self.solver.env_steps
+
+
+class IRL(NamedTuple):
+    """init(key) -> IRLState; step(state) -> (state, metrics); policy(state) -> PolicyParams."""
+
+    init: Callable[[jax.Array], IRLState]
+    step: Callable[[IRLState], tuple[IRLState, dict]]
+    policy: Callable[[IRLState], PolicyParams]
+    network: PolicyNetwork
+    env_steps_per_iteration: int
+    iterations: int
+
+
+def _expert_batch(expert) -> disc_lib.Batch:
+    if isinstance(expert, disc_lib.Batch):
+        return expert
+    return disc_lib.Batch(obs=jnp.asarray(expert.obs, jnp.float32), action=jnp.asarray(expert.action, jnp.float32))
+
+
+def solver_steps_per_call(cfg, num_envs: int) -> int:
+    """Env transitions one call of the solver's step collects."""
+    if cfg.solver == "sac":
+        return cfg.sac.train_freq * num_envs
+    return cfg.ppo.unroll_length * cfg.ppo.num_unrolls * num_envs
+
+
+def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
+    """The IRL algorithm of `cfg` (a guitar_jax.config.Config) on the learner env `env`.
+
+    Args:
+      env: the learner's `MjxEnv`.
+      expert: expert (s, a): a `guitar_jax.data.Dataset` or a `discriminator.Batch`
+        (obs [N, obs], action [N, act]); its model may differ from env's (misspecification).
+      resets: the solver's reset distribution (None = start states only; cfg.alpha is the
+        probability of drawing from it).
+    """
+    expert = _expert_batch(expert)
+    if expert.obs.shape[1] != env.observation_size or expert.action.shape[1] != env.action_size:
+        raise ValueError(f"expert data has obs/action sizes {expert.obs.shape[1]}/{expert.action.shape[1]}, "
+                         f"env '{env.name}' has {env.observation_size}/{env.action_size}")
+    alpha = cfg.alpha if resets is not None else 0.0
+    venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha)
+    per_call = solver_steps_per_call(cfg, cfg.num_envs)
+    calls = max(1, cfg.disc_every // per_call)
+    per_iteration = calls * per_call
+    iterations = max(1, cfg.total_env_steps // per_iteration)
+    dcfg = cfg.disc
+    reward_fn = functools.partial(disc_lib.reward, dcfg)
+    disc_template = jax.eval_shape(lambda k: disc_lib.init(dcfg, env.observation_size, env.action_size, k),
+                                   jax.random.key(0))
+    # Placeholder params with the right structure; init replaces them with the real f.
+    placeholder = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), disc_template.params)
+    if cfg.solver == "sac":
+        agent = sac.make(dataclasses.replace(cfg.sac, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder)
+    else:
+        agent = ppo.make(dataclasses.replace(cfg.ppo, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder)
+    learner_env = TrainEnv(env, cfg.learner_trajectories)
+    horizon = env.episode_length
+
+    def init(key: jax.Array) -> IRLState:
+        k_solver, k_disc, k_state = jax.random.split(key, 3)
+        d = disc_lib.init(dcfg, env.observation_size, env.action_size, k_disc)
+        solver = agent.init(k_solver).replace(reward_params=d.params)
+        return IRLState(solver=solver, disc=d, key=k_state, iteration=jnp.zeros((), jnp.int32))
+
+    def learner_rollout(policy: PolicyParams, key: jax.Array) -> disc_lib.Batch:
+        """cfg.learner_trajectories full episodes from the start distribution: [n * H] (s, a)."""
+        k_reset, k_run = jax.random.split(key)
+        state = learner_env.reset(k_reset)
+
+        def body(state, k):
+            action = agent.network.sample(policy, state.obs, k)[0]
+            return learner_env.step(state, action), (state.obs, action)
+
+        _, (obs, action) = jax.lax.scan(body, state, jax.random.split(k_run, horizon))
+        flat = lambda x: x.reshape((-1, x.shape[-1]))
+        return disc_lib.Batch(obs=flat(obs), action=flat(action))
+
+    def step(state: IRLState) -> tuple[IRLState, dict]:
+        key, k_learner, k_expert, k_sample, k_disc = jax.random.split(state.key, 5)
+        solver = state.solver.replace(reward_params=state.disc.params)
+        solver, solver_metrics = jax.lax.scan(lambda s, _: agent.step(s), solver, None, length=calls)
+        learner = learner_rollout(agent.policy(solver), k_learner)
+        expert_batch = disc_lib.sample_batch(k_expert, expert, dcfg.batch_size)
+        learner_batch = disc_lib.sample_batch(k_sample, learner, dcfg.batch_size)
+        d, disc_metrics = disc_lib.update(dcfg, state.disc, expert_batch, learner_batch, k_disc, iterations)
+        metrics = {k: jnp.nanmean(v) for k, v in solver_metrics.items()}
+        metrics.update(disc_metrics)
+        metrics["train/env_steps"] = solver.env_steps
+        metrics["train/iteration"] = state.iteration + 1
+        new = state.replace(solver=solver.replace(reward_params=d.params), disc=d, key=key,
+                            iteration=state.iteration + 1)
+        return new, metrics
+
+    return IRL(init=init, step=step, policy=lambda s: agent.policy(s.solver), network=agent.network,
+               env_steps_per_iteration=per_iteration, iterations=iterations)
