@@ -63,6 +63,11 @@ class DatasetSetting:
 
 
 _SETTINGS = (
+    # The small CPU task (tests, quick demo): not from the paper; its expert trains in a minute.
+    DatasetSetting("pointmass_expert", "pointmass", "expert", "pointmass", "pointmass", n=10_000, seed=0,
+                   num_envs=50, note="CPU test task: 100 episodes of the shipped pointmass expert"),
+    DatasetSetting("pointmass_offline", "pointmass", "offline", "pointmass", "pointmass", n=10_000,
+                   tremble=0.25, seed=1, num_envs=50, note="CPU test task: the expert with tremble 0.25"),
     # Finite-data MuJoCo setting (no generative model: resets by BC roll-in). Expert: the first
     # pairs of an expert roll-out ("less than one full episode"); offline: the expert with tremble.
     DatasetSetting("ant_finite_expert", "ant", "expert", "ant", "ant", n=50, take=50, seed=0, num_envs=1,

@@ -1,0 +1,102 @@
+"""From a Config to the pieces of a run: env, datasets, reset distribution, algorithm, references."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import guitar_jax as gj
+from guitar_jax import resets as resets_lib
+from guitar_jax.agents import bc
+from guitar_jax.config import Config, ConfigError
+from guitar_jax.evaluate import make_evaluator
+
+
+@dataclasses.dataclass
+class Experiment:
+    """cfg; env: the learner's MjxEnv; expert / offline: Datasets (offline None when unused);
+    resets: the solver's ResetBuffer (None = start states)."""
+
+    cfg: Config
+    env: object
+    expert: object
+    offline: object
+    resets: object
+
+
+def load_data(cfg: Config):
+    from guitar_jax.data import get_dataset
+
+    expert = get_dataset(cfg.expert_data)
+    needs_offline = cfg.reset in ("offline", "mix") or cfg.algo == "bc_mix"
+    offline = get_dataset(cfg.offline_data) if needs_offline else None
+    return expert, offline
+
+
+def _same_model(ds, env) -> bool:
+    return ds.meta.fingerprint == env.fingerprint
+
+
+def bc_policy(cfg: Config, datasets, key):
+    """BC (maximum likelihood) on the union of the datasets' (s, a): (network, params)."""
+    obs = np.concatenate([d.obs for d in datasets])
+    act = np.concatenate([d.action for d in datasets])
+    network, params, _ = bc.train(cfg.bc, obs, act, key)
+    return network, params
+
+
+def build_resets(cfg: Config, env, expert, offline, key):
+    """The solver's reset distribution of cfg.reset / cfg.reset_mode (None for start states)."""
+    if cfg.reset == "start":
+        return None
+    sources = {"expert": [expert], "offline": [offline], "mix": [expert, offline]}[cfg.reset]
+    if cfg.reset_mode == "bc_rollin":
+        network, params = bc_policy(cfg, sources, key)
+        return resets_lib.from_rollin(env, network, params, cfg.rollin_states, key)
+    if not _same_model(expert, env) and cfg.reset in ("expert", "mix"):
+        raise ConfigError(
+            f"{cfg.algo.upper()} resets to expert states, but the expert data '{cfg.expert_data}' was recorded on "
+            f"'{expert.meta.env}' (model {expert.meta.fingerprint}), whose body differs from the learner's "
+            f"'{env.name}' (model {env.fingerprint}): expert states cannot be reset into another body. "
+            f"Use --algo guitar (offline states of a realizable policy on '{env.name}'), --algo mm, or "
+            f"--set reset_mode=bc_rollin.")
+    buffers = [resets_lib.from_dataset(d, env) for d in sources]
+    out = buffers[0]
+    for b in buffers[1:]:
+        out = out.concat(b)
+    return out
+
+
+def setup(cfg: Config, key) -> Experiment:
+    env = gj.make_env(cfg.env)
+    expert, offline = load_data(cfg)
+    resets = None if cfg.algo in ("bc", "bc_mix") else build_resets(cfg, env, expert, offline, key)
+    return Experiment(cfg, env, expert, offline, resets)
+
+
+def reference_returns(exp: Experiment, key, with_bc: bool = True) -> dict:
+    """Ground-truth returns on the learner env of the expert, pi*, BC(pi_E) and a random policy.
+
+    The expert is evaluated on the learner's env (where its morphology differs this shows what
+    misspecification costs it); a reference whose policy is not shipped is None.
+    """
+    from guitar_jax.data import load_named_policy
+
+    cfg, env = exp.cfg, exp.env
+    out = {}
+    keys = jax.random.split(key, 4)
+    out["random"] = float(make_evaluator(env, None, cfg.eval_episodes)(None, keys[0])["eval/return"])
+    for name, policy_name, k in (("expert", cfg.expert_policy, keys[1]), ("pi*", cfg.realizable_policy, keys[2])):
+        try:
+            policy = load_named_policy(policy_name) if policy_name else None
+        except FileNotFoundError:
+            policy = None
+        if policy is None or policy.network.obs_size != env.observation_size:
+            out[name] = None
+            continue
+        out[name] = float(make_evaluator(env, policy.network, cfg.eval_episodes)(policy.params, k)["eval/return"])
+    if with_bc:
+        network, params = bc_policy(cfg, [exp.expert], keys[3])
+        out["bc"] = float(make_evaluator(env, network, cfg.eval_episodes)(params, keys[3])["eval/return"])
+    return out

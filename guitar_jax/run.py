@@ -1,0 +1,223 @@
+"""The main job: `python -m guitar_jax.run --env humanoid_long_thigh [--algo guitar] [--preset cpu]`.
+
+Writes a run folder (config.json, metrics.jsonl, checkpoints/, references.json, curves.png,
+summary.json) under --out, showing a progress bar with env steps, ground-truth return,
+discriminator loss, steps per second and ETA.
+"""
+
+import argparse
+import datetime
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from tqdm.auto import tqdm
+
+from guitar_jax import checkpoint
+from guitar_jax.config import (ALGOS, Config, ConfigError, apply_overrides, config_from_dict, diff, load_config,
+                               parse_sets, valid_keys)
+from guitar_jax.evaluate import iqm, make_evaluator, standard_error
+
+
+def _enable_compile_cache() -> None:
+    """Persistent XLA cache: a second run of the same config skips its 15-60 s compiles."""
+    from guitar_jax.paths import cache_dir
+
+    jax.config.update("jax_compilation_cache_dir", str(cache_dir() / "xla"))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
+
+
+def new_run_dir(out: Path, cfg: Config) -> Path:
+    """out/<date>-<env>-<algo>-s<seed>, with -2, -3... appended: an existing folder is never reused."""
+    stem = f"{datetime.date.today().isoformat()}-{cfg.env}-{cfg.algo}-s{cfg.seed}"
+    path, n = out / stem, 1
+    while path.exists():
+        n += 1
+        path = out / f"{stem}-{n}"
+    path.mkdir(parents=True)
+    return path
+
+
+def _host(x):
+    x = np.asarray(x)
+    return x.tolist() if x.ndim else x.item()
+
+
+def _summarise(metrics: dict) -> dict:
+    """Chunk metrics [iterations, seeds] -> scalars (nan-means), keeping per-seed eval returns."""
+    return {k: float(np.nanmean(np.asarray(v))) for k, v in metrics.items()}
+
+
+def run_bc(cfg: Config, exp, run_dir: Path, key) -> dict:
+    """BC(pi_E) / BC(pi_E + pi_B): train on the data and evaluate; no interaction."""
+    from guitar_jax.experiment import bc_policy
+
+    datasets = [exp.expert] + ([exp.offline] if cfg.algo == "bc_mix" else [])
+    returns = []
+    for s in range(cfg.seeds):
+        k = jax.random.fold_in(key, s)
+        network, params = bc_policy(cfg, datasets, k)
+        returns.append(float(make_evaluator(exp.env, network, cfg.eval_episodes)(params, k)["eval/return"]))
+    row = {"train/env_steps": 0, "eval/return": float(np.mean(returns)), "eval/returns": returns}
+    with open(run_dir / "metrics.jsonl", "a") as f:
+        f.write(json.dumps(row) + "\n")
+    return row
+
+
+def train(cfg: Config, run_dir: Path, *, stop_after: int | None = None, progress: bool = True) -> dict:
+    """Runs (or resumes) the IRL loop of cfg in run_dir; returns the summary."""
+    from guitar_jax import irl
+    from guitar_jax.experiment import reference_returns, setup
+    from guitar_jax.plots import learning_curve
+
+    t_start = time.time()
+    key = jax.random.key(cfg.seed)
+    k_setup, k_ref, k_init, k_eval = jax.random.split(key, 4)
+    exp = setup(cfg, k_setup)
+    ref_path = run_dir / "references.json"
+    if ref_path.exists():
+        references = json.loads(ref_path.read_text())
+    else:
+        references = reference_returns(exp, k_ref, with_bc=cfg.algo not in ("bc", "bc_mix"))
+        ref_path.write_text(json.dumps(references, indent=2))
+
+    if cfg.algo in ("bc", "bc_mix"):
+        last = run_bc(cfg, exp, run_dir, k_init)
+        evals, total_steps = [last], 0
+    else:
+        algo = irl.make(cfg, exp.env, exp.expert, exp.resets)
+        per_eval = max(1, round(cfg.eval_every / algo.env_steps_per_iteration))
+        n_evals = max(1, math.ceil(algo.iterations / per_eval))
+        total_steps = n_evals * per_eval * algo.env_steps_per_iteration
+        seed_keys = jax.random.split(k_init, cfg.seeds)
+        states = jax.jit(jax.vmap(algo.init))(seed_keys)
+        evaluator = jax.jit(jax.vmap(make_evaluator(exp.env, algo.network, cfg.eval_episodes)))
+
+        @jax.jit
+        def chunk(states):
+            return jax.lax.scan(lambda s, _: jax.vmap(algo.step)(s), states, None, length=per_eval)
+
+        ckpt_dir = run_dir / "checkpoints"
+        done_evals, evals = 0, []
+        latest = checkpoint.latest(ckpt_dir) if ckpt_dir.exists() else None
+        if latest is not None:
+            done_evals = checkpoint.step_of(latest)
+            states = checkpoint.restore(latest, states)
+            lines = (run_dir / "metrics.jsonl").read_text().splitlines()
+            evals = [json.loads(line) for line in lines[:done_evals]]
+            (run_dir / "metrics.jsonl").write_text("".join(line + "\n" for line in lines[:done_evals]))
+        bar = tqdm(total=total_steps, initial=done_evals * per_eval * algo.env_steps_per_iteration,
+                   unit="step", unit_scale=True, disable=not progress, dynamic_ncols=True,
+                   desc=f"{cfg.algo} {cfg.env}")
+        for i in range(done_evals, n_evals):
+            if stop_after is not None and i >= stop_after:
+                break
+            t0 = time.time()
+            states, metrics = chunk(states)
+            policies = jax.vmap(algo.policy)(states)
+            ev = evaluator(policies, jax.random.split(jax.random.fold_in(k_eval, i), cfg.seeds))
+            jax.block_until_ready(ev)
+            elapsed = time.time() - t0
+            row = _summarise(metrics)
+            row["train/env_steps"] = int(np.asarray(states.solver.env_steps)[0])
+            row.update({"eval/return": float(np.mean(ev["eval/return"])),
+                        "eval/returns": _host(ev["eval/return"]),
+                        "eval/success": float(np.mean(ev["eval/success"])),
+                        "time/chunk_s": elapsed, "time/wall_s": time.time() - t_start,
+                        "time/env_steps_per_s": per_eval * algo.env_steps_per_iteration * cfg.seeds / elapsed})
+            evals.append(row)
+            with open(run_dir / "metrics.jsonl", "a") as f:
+                f.write(json.dumps(row) + "\n")
+            if (i + 1) % cfg.checkpoint_every == 0 or i + 1 == n_evals:
+                checkpoint.save(ckpt_dir, i + 1, states)
+            bar.update(per_eval * algo.env_steps_per_iteration)
+            bar.set_postfix({"return": f"{row['eval/return']:.1f}", "disc": f"{row.get('disc/loss', float('nan')):.3f}",
+                             "sps": f"{row['time/env_steps_per_s']:.0f}"})
+        bar.close()
+        last = evals[-1] if evals else {}
+
+    finished = cfg.algo in ("bc", "bc_mix") or len(evals) * 1 >= n_evals
+    learning_curve(run_dir, references, f"{cfg.algo} on {cfg.env} ({cfg.preset} preset)")
+    returns = last.get("eval/returns", [])
+    summary = {
+        "env": cfg.env, "algo": cfg.algo, "preset": cfg.preset, "solver": cfg.solver, "seeds": cfg.seeds,
+        "finished": bool(finished), "env_steps": last.get("train/env_steps", 0), "planned_env_steps": total_steps,
+        "learner_return_mean": last.get("eval/return"), "learner_return_iqm": iqm(returns) if returns else None,
+        "learner_return_se": standard_error(returns) if returns else None, "learner_returns": returns,
+        "learner_success": last.get("eval/success"),
+        "expert_return": references.get("expert"), "pi_star_return": references.get("pi*"),
+        "bc_return": references.get("bc"), "random_return": references.get("random"),
+        "wall_clock_s": time.time() - t_start, "device": jax.devices()[0].device_kind,
+    }
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog="python -m guitar_jax.run", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", help="learner env (default humanoid_long_thigh); see python -m guitar_jax.envs list")
+    p.add_argument("--algo", help=f"one of {', '.join(ALGOS)} (default guitar)")
+    p.add_argument("--preset", help="cpu (2 cores, ~20 min) or paper (the paper's hyperparameters, for a GPU)")
+    p.add_argument("--seeds", type=int, help="seeds, vmapped in one process")
+    p.add_argument("--steps", type=int, help="solver env steps per seed (total_env_steps)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any config key, e.g. --set sac.batch_size=512 (--list-keys shows them)")
+    p.add_argument("--resume", type=Path, metavar="RUN_DIR", help="continue a stopped run from its last checkpoint")
+    p.add_argument("--out", type=Path, default=Path("runs"), help="parent folder of run folders (default runs/)")
+    p.add_argument("--list-keys", action="store_true", help="print every --set key and exit")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (logs only)")
+    return p.parse_args(argv)
+
+
+def resolve(args) -> tuple[Config, Path]:
+    overrides = parse_sets(args.set)
+    if args.seeds is not None:
+        overrides["seeds"] = args.seeds
+    if args.steps is not None:
+        overrides["total_env_steps"] = args.steps
+    if args.resume is not None:
+        saved_path = args.resume / "config.json"
+        if not saved_path.is_file():
+            raise ConfigError(f"--resume {args.resume}: no config.json there; is it a run folder of guitar_jax.run?")
+        saved = config_from_dict(json.loads(saved_path.read_text()), source=str(saved_path))
+        asked = dict(env=args.env or saved.env, algo=args.algo or saved.algo, preset=args.preset or saved.preset)
+        changed = {k: (getattr(saved, k), v) for k, v in asked.items() if getattr(saved, k) != v}
+        if overrides:
+            changed.update(diff(saved, apply_overrides(saved, overrides).validate()))
+        if changed:
+            lines = ", ".join(f"{k}: {a!r} -> {b!r}" for k, (a, b) in changed.items())
+            raise ConfigError(f"--resume {args.resume}: the run was made with another config ({lines}); "
+                              f"resume without those options, or start a new run with them")
+        return saved, args.resume
+    cfg = load_config(args.algo or "guitar", args.env or "humanoid_long_thigh", args.preset or "cpu", overrides)
+    return cfg, None
+
+
+def main(argv=None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    if args.list_keys:
+        print("\n".join(valid_keys()))
+        return 0
+    try:
+        cfg, run_dir = resolve(args)
+        if run_dir is None:
+            run_dir = new_run_dir(args.out, cfg)
+            (run_dir / "config.json").write_text(cfg.to_json())
+        _enable_compile_cache()
+        print(f"run folder: {run_dir}", flush=True)
+        summary = train(cfg, run_dir, progress=not args.no_progress)
+    except (ConfigError, FileNotFoundError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
