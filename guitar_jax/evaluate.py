@@ -1,5 +1,6 @@
 """Ground-truth evaluation from the start distribution, and statistics over seeds (IQM, s.e.)."""
 
+import functools
 from typing import Callable
 
 import jax
@@ -9,6 +10,7 @@ import numpy as np
 from guitar_jax.agents.policy import PolicyNetwork, PolicyParams
 
 
+@functools.lru_cache(maxsize=64)
 def make_evaluator(env, network: PolicyNetwork | None, num_episodes: int, deterministic: bool = True
                    ) -> Callable[[PolicyParams | None, jax.Array], dict]:
     """A jitted `evaluate(params, key) -> {"eval/return": [], "eval/returns": [E], ...}`.
@@ -16,7 +18,8 @@ def make_evaluator(env, network: PolicyNetwork | None, num_episodes: int, determ
     Runs `num_episodes` episodes of `env.episode_length` steps from the start distribution in
     parallel, counting reward until each episode's first `done`. `network=None` evaluates the
     uniform random policy (params ignored). Params are an argument, so one compile serves every
-    policy of the same network shape (the learner, the expert and pi*).
+    policy of the same network shape (the learner, the expert and pi*); evaluators are memoised
+    per (env, network, num_episodes, deterministic), so later runs in one process reuse the compile.
     """
     horizon = env.episode_length
 

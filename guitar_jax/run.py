@@ -7,6 +7,7 @@ discriminator loss, steps per second and ETA.
 
 import argparse
 import datetime
+import functools
 import json
 import math
 import sys
@@ -69,16 +70,78 @@ def run_bc(cfg: Config, exp, run_dir: Path, key) -> dict:
     return row
 
 
+class NonFiniteError(FloatingPointError):
+    """A loss or parameter became NaN/inf; the run stops and keeps its last good checkpoint."""
+
+
+# Metrics that are NaN by design when no episode ended within a chunk.
+_MAY_BE_NAN = ("train/episode_return", "train/episode_length")
+
+
+def check_finite(metrics: dict, params, first_iteration: int, ckpt_dir: Path) -> None:
+    """Stops the run, naming the quantity and the outer iteration, instead of training on NaNs."""
+    bad = None
+    for k, v in metrics.items():
+        v = np.asarray(v)
+        if k in _MAY_BE_NAN or not np.issubdtype(v.dtype, np.floating) or np.all(np.isfinite(v)):
+            continue
+        # v: [iterations, seeds]; the first iteration where any seed went non-finite.
+        it = int(np.argmax(~np.all(np.isfinite(v.reshape(v.shape[0], -1)), axis=1)))
+        if bad is None or it < bad[1]:
+            bad = (k, it)
+    if bad is None:
+        leaves = jax.tree_util.tree_leaves_with_path(params)
+        for path, x in leaves:
+            if not np.all(np.isfinite(np.asarray(x))):
+                bad = ("parameter " + jax.tree_util.keystr(path), None)
+                break
+    if bad is None:
+        return
+    name, it = bad
+    where = f"at outer iteration {first_iteration + it + 1}" if it is not None else \
+        f"in outer iterations {first_iteration + 1}-{first_iteration + len(next(iter(metrics.values())))}"
+    last = checkpoint.latest(ckpt_dir) if ckpt_dir.exists() else None
+    raise NonFiniteError(
+        f"{name} became non-finite (NaN or inf) {where}; the run stopped without saving this state. "
+        f"Last good checkpoint: {last or 'none yet'}. Lower the learning rates (e.g. --set disc.lr=..., "
+        f"--set ppo.learning_rate=...) or the reward scale, then start a new run (or --resume to retry).")
+
+
+@functools.lru_cache(maxsize=4)
+def _program(cfg: Config):
+    """(experiment, algo, jitted init over seeds, jitted chunk of evaluations, jitted evaluator).
+
+    Memoised per config: tracing the vmapped MJX step takes 15-30 s on 2 cores, and a resumed or
+    repeated run in the same process (a notebook, the tests) needs exactly the same functions.
+    Everything here follows from cfg alone (datasets are cached files, reset buffers use cfg.seed).
+    """
+    from guitar_jax import irl
+    from guitar_jax.experiment import setup
+
+    exp = setup(cfg, jax.random.split(jax.random.key(cfg.seed), 4)[0])
+    if cfg.algo in ("bc", "bc_mix"):
+        return exp, None, None, None, None, 0
+    algo = irl.make(cfg, exp.env, exp.expert, exp.resets)
+    per_eval = max(1, round(cfg.eval_every / algo.env_steps_per_iteration))
+    init = jax.jit(jax.vmap(algo.init))
+    evaluator = jax.jit(jax.vmap(make_evaluator(exp.env, algo.network, cfg.eval_episodes)))
+
+    @jax.jit
+    def chunk(states):
+        return jax.lax.scan(lambda s, _: jax.vmap(algo.step)(s), states, None, length=per_eval)
+
+    return exp, algo, init, chunk, evaluator, per_eval
+
+
 def train(cfg: Config, run_dir: Path, *, stop_after: int | None = None, progress: bool = True) -> dict:
     """Runs (or resumes) the IRL loop of cfg in run_dir; returns the summary."""
-    from guitar_jax import irl
-    from guitar_jax.experiment import reference_returns, setup
+    from guitar_jax.experiment import reference_returns
     from guitar_jax.plots import learning_curve
 
     t_start = time.time()
     key = jax.random.key(cfg.seed)
-    k_setup, k_ref, k_init, k_eval = jax.random.split(key, 4)
-    exp = setup(cfg, k_setup)
+    _, k_ref, k_init, k_eval = jax.random.split(key, 4)
+    exp, algo, init, chunk, evaluator, per_eval = _program(cfg)
     ref_path = run_dir / "references.json"
     if ref_path.exists():
         references = json.loads(ref_path.read_text())
@@ -88,19 +151,11 @@ def train(cfg: Config, run_dir: Path, *, stop_after: int | None = None, progress
 
     if cfg.algo in ("bc", "bc_mix"):
         last = run_bc(cfg, exp, run_dir, k_init)
-        evals, total_steps = [last], 0
+        evals, total_steps, n_evals = [last], 0, 1
     else:
-        algo = irl.make(cfg, exp.env, exp.expert, exp.resets)
-        per_eval = max(1, round(cfg.eval_every / algo.env_steps_per_iteration))
         n_evals = max(1, math.ceil(algo.iterations / per_eval))
         total_steps = n_evals * per_eval * algo.env_steps_per_iteration
-        seed_keys = jax.random.split(k_init, cfg.seeds)
-        states = jax.jit(jax.vmap(algo.init))(seed_keys)
-        evaluator = jax.jit(jax.vmap(make_evaluator(exp.env, algo.network, cfg.eval_episodes)))
-
-        @jax.jit
-        def chunk(states):
-            return jax.lax.scan(lambda s, _: jax.vmap(algo.step)(s), states, None, length=per_eval)
+        states = init(jax.random.split(k_init, cfg.seeds))
 
         ckpt_dir = run_dir / "checkpoints"
         done_evals, evals = 0, []
@@ -120,6 +175,7 @@ def train(cfg: Config, run_dir: Path, *, stop_after: int | None = None, progress
             t0 = time.time()
             states, metrics = chunk(states)
             policies = jax.vmap(algo.policy)(states)
+            check_finite(metrics, (policies, states.disc.params), i * per_eval, ckpt_dir)
             ev = evaluator(policies, jax.random.split(jax.random.fold_in(k_eval, i), cfg.seeds))
             jax.block_until_ready(ev)
             elapsed = time.time() - t0
@@ -212,7 +268,7 @@ def main(argv=None) -> int:
         _enable_compile_cache()
         print(f"run folder: {run_dir}", flush=True)
         summary = train(cfg, run_dir, progress=not args.no_progress)
-    except (ConfigError, FileNotFoundError, ValueError) as err:
+    except (ConfigError, FileNotFoundError, ValueError, NonFiniteError, checkpoint.CheckpointError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(json.dumps(summary, indent=2))

@@ -1,0 +1,157 @@
+"""End-to-end IRL on the pointmass task: learning, resume == uninterrupted, the README example."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import guitar_jax as gj
+from guitar_jax import run as run_lib
+from guitar_jax.config import ConfigError, load_config
+from guitar_jax.evaluate import make_evaluator
+
+# A small IRL problem: PPO on 64 pointmass envs, a discriminator update every 10k env steps.
+SMALL = {"num_envs": 64, "disc_every": 10_240, "eval_every": 20_480, "eval_episodes": 16,
+         "disc.batch_size": 512, "bc.steps": 2_000}
+
+
+def small_config(algo="guitar", steps=200_000, **extra):
+    return load_config(algo, "pointmass", "cpu", {**SMALL, "total_env_steps": steps, **extra})
+
+
+@pytest.fixture(scope="session")
+def pointmass_data():
+    from guitar_jax.data import get_dataset
+
+    return get_dataset("pointmass_expert"), get_dataset("pointmass_offline")
+
+
+@pytest.fixture(scope="session")
+def references(pointmass_data):
+    """Ground-truth returns of the shipped expert and of a random policy (32 episodes each)."""
+    env = gj.make_env("pointmass")
+    expert = gj.data.load_named_policy("pointmass")
+    k = jax.random.key(7)
+    return {"expert": float(make_evaluator(env, expert.network, 32)(expert.params, k)["eval/return"]),
+            "random": float(make_evaluator(env, None, 32)(None, k)["eval/return"])}
+
+
+def test_guitar_learns_pointmass_past_threshold(pointmass_data, references):
+    """GUITAR (PPO, offline resets) from 100 expert episodes: more than 70% of the way from random
+    to expert in ground-truth return after 200k env steps (the reward is never seen)."""
+    expert, offline = pointmass_data
+    env = gj.make_env("pointmass")
+    cfg = small_config("guitar")
+    algo = gj.irl.make(cfg, env, expert, gj.resets.from_dataset(offline, env))
+    state = algo.init(jax.random.key(0))
+    run = jax.jit(lambda s: jax.lax.scan(lambda c, _: algo.step(c), s, None, length=algo.iterations))
+    state, metrics = run(state)
+    assert int(state.env_steps) == algo.iterations * algo.env_steps_per_iteration
+    assert np.all(np.isfinite(np.asarray(metrics["disc/loss"])))
+    ret = float(make_evaluator(env, algo.network, 32)(algo.policy(state), jax.random.key(1))["eval/return"])
+    threshold = references["random"] + 0.7 * (references["expert"] - references["random"])
+    assert ret > threshold, (ret, references)
+
+
+def test_readme_library_example_vmaps_over_seeds(pointmass_data):
+    """The README's library use: jit(vmap(step)) over 2 seeds equals each seed run alone."""
+    expert, offline = pointmass_data
+    env = gj.make_env("pointmass")
+    cfg = gj.load_config("guitar", env="pointmass", preset="cpu",
+                         overrides={**SMALL, "num_envs": 16, "disc_every": 1_280, "total_env_steps": 1_280})
+    algo = gj.irl.make(cfg, env, expert=expert, resets=gj.resets.from_dataset(offline, env))
+    keys = jax.random.split(jax.random.key(0), 2)
+    states = jax.vmap(algo.init)(keys)
+    states, metrics = jax.jit(jax.vmap(algo.step))(states)
+    step = jax.jit(algo.step)
+    # Batched matmuls sum in another order than unbatched ones; over 2 PPO calls (32 SGD steps)
+    # and 200 physics steps that float32 reordering grows to ~1e-4 relative, far below the
+    # differences between seeds, which the last assertion checks.
+    for i in range(2):
+        alone, m = step(algo.init(keys[i]))
+        np.testing.assert_allclose(metrics["disc/loss"][i], m["disc/loss"], rtol=2e-3, atol=1e-4)
+        np.testing.assert_allclose(jax.tree.leaves(states.disc.params)[0][i], jax.tree.leaves(alone.disc.params)[0],
+                                   rtol=2e-3, atol=1e-4)
+    assert abs(float(metrics["disc/loss"][0] - metrics["disc/loss"][1])) > 1e-3
+
+
+def _metrics(run_dir):
+    return [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+
+
+def _comparable(rows):
+    return [{k: v for k, v in r.items() if not k.startswith("time/")} for r in rows]
+
+
+def test_resume_gives_the_metrics_of_an_uninterrupted_run(tmp_path, pointmass_data):
+    cfg = small_config("mm", steps=61_440)
+    whole = tmp_path / "whole"
+    whole.mkdir()
+    (whole / "config.json").write_text(cfg.to_json())
+    run_lib.train(cfg, whole, progress=False)
+
+    parts = tmp_path / "parts"
+    parts.mkdir()
+    (parts / "config.json").write_text(cfg.to_json())
+    run_lib.train(cfg, parts, stop_after=1, progress=False)
+    assert len(_metrics(parts)) == 1
+    args = run_lib.parse_args(["--resume", str(parts)])
+    resumed_cfg, run_dir = run_lib.resolve(args)
+    assert resumed_cfg == cfg and run_dir == parts
+    summary = run_lib.train(resumed_cfg, parts, progress=False)
+    assert summary["finished"]
+    a, b = _comparable(_metrics(whole)), _comparable(_metrics(parts))
+    assert len(a) == len(b) == 3
+    for ra, rb in zip(a, b):
+        assert ra.keys() == rb.keys()
+        for k in ra:
+            np.testing.assert_allclose(ra[k], rb[k], rtol=1e-5, atol=1e-6, err_msg=k)
+    for name in ("summary.json", "curves.png", "references.json", "config.json"):
+        assert (parts / name).is_file()
+
+
+def test_resume_with_another_config_says_what_differs(tmp_path):
+    cfg = small_config("mm")
+    (tmp_path / "config.json").write_text(cfg.to_json())
+    with pytest.raises(ConfigError, match=r"alpha: 0.0 -> 0.3"):
+        run_lib.resolve(run_lib.parse_args(["--resume", str(tmp_path), "--set", "alpha=0.3"]))
+    with pytest.raises(ConfigError, match=r"algo: 'mm' -> 'guitar'"):
+        run_lib.resolve(run_lib.parse_args(["--resume", str(tmp_path), "--algo", "guitar"]))
+
+
+def test_new_run_folder_never_overwrites(tmp_path):
+    cfg = small_config()
+    first = run_lib.new_run_dir(tmp_path, cfg)
+    (first / "keep.txt").write_text("x")
+    second = run_lib.new_run_dir(tmp_path, cfg)
+    assert second != first and (first / "keep.txt").read_text() == "x"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--algo", "gail"], "valid values: guitar, filter, mm, bc, bc_mix"),
+    (["--preset", "tpu"], "cpu"),
+    (["--set", "sac.batchsize=3"], "sac.batch_size"),
+    (["--set", "alpha=1.5"], "alpha must lie in [0, 1]"),
+    (["--set", "num_envs=0"], "num_envs must be > 0"),
+    (["--env", "antt"], "ant_long_legs"),
+])
+def test_bad_cli_input_names_the_problem(argv, message, capsys, tmp_path):
+    assert run_lib.main(argv + ["--out", str(tmp_path)]) == 2
+    assert message in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_filter_on_another_body_is_refused():
+    from guitar_jax.experiment import build_resets
+
+    class Meta:
+        env, fingerprint = "ant", "0000"
+
+    class Fake:
+        meta = Meta()
+
+    cfg = load_config("filter", "ant_long_legs", "cpu")
+    with pytest.raises(ConfigError, match="cannot be reset into another body"):
+        build_resets(cfg, gj.make_env("ant_long_legs"), Fake(), None, jax.random.key(0))
