@@ -3,9 +3,11 @@
 A state is stored as its flat list of leaves (PRNG keys as their raw data); zero-size leaves
 (MJX keeps some, e.g. `act` of models without actuator state) are skipped, since orbax refuses
 them, and come back from the template. Orbax writes into a temporary folder and renames it when
-complete, so a process killed mid-save leaves no `step_*` folder that `latest` would pick.
+complete, so a process killed mid-save leaves no `step_*` folder that `latest` would pick (only a
+`step_*.orbax-checkpoint-tmp*` folder, which the next `save` removes).
 """
 
+import shutil
 from pathlib import Path
 
 import jax
@@ -13,6 +15,7 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 _PREFIX = "step_"
+_TMP = ".orbax-checkpoint-tmp"  # orbax's suffix of a save in progress
 
 
 class CheckpointError(RuntimeError):
@@ -32,11 +35,27 @@ def _stored(leaves) -> dict:
 
 
 def save(directory: Path, step: int, state) -> Path:
-    """Writes `state` to directory/step_<step> (atomically) and returns that path."""
+    """Writes `state` to directory/step_<step> (atomically) and returns that path.
+
+    Orbax temporary folders left by a process killed mid-save are removed first. A failed write
+    (e.g. a full disk) removes its own temporary folder and raises CheckpointError; the complete
+    checkpoints already in `directory` are left as they were.
+    """
     path = (Path(directory) / f"{_PREFIX}{step:09d}").resolve()
-    with ocp.StandardCheckpointer() as ckptr:
-        ckptr.save(path, _stored(jax.tree.leaves(jax.device_get(state))))
-        ckptr.wait_until_finished()
+    for stale in path.parent.glob(f"{_PREFIX}*{_TMP}*"):
+        shutil.rmtree(stale, ignore_errors=True)
+    try:
+        with ocp.StandardCheckpointer() as ckptr:
+            ckptr.save(path, _stored(jax.tree.leaves(jax.device_get(state))))
+            ckptr.wait_until_finished()
+    except Exception as err:
+        for tmp in path.parent.glob(f"{path.name}{_TMP}*"):
+            shutil.rmtree(tmp, ignore_errors=True)
+        last = latest(path.parent) if path.parent.is_dir() else None
+        raise CheckpointError(
+            f"cannot write checkpoint {path} ({type(err).__name__}: {err}); nothing of it was kept. "
+            f"Last complete checkpoint: {last or 'none'}. Free disk space (or fix the folder's permissions), "
+            "then resume the run from that checkpoint (python -m guitar_jax.run --resume RUN_DIR)") from err
     return path
 
 
@@ -51,23 +70,39 @@ def latest(directory: Path) -> Path | None:
 
 
 def restore(path: Path, template):
-    """The state saved at `path`, with the structure, dtypes and key types of `template`."""
-    leaves, treedef = jax.tree.flatten(template)
-    target = {k: jax.ShapeDtypeStruct(v.shape, v.dtype) for k, v in _stored(leaves).items()}
+    """The state saved at `path`, with the structure, dtypes and key types of `template`.
+
+    Raises CheckpointError for a folder that is unreadable (missing, truncated or corrupt files)
+    or that holds another state (other leaves, shapes or dtypes: a checkpoint of another config).
+    """
+    with_paths, treedef = jax.tree_util.tree_flatten_with_path(template)
+    leaves = [x for _, x in with_paths]
+    want = _stored(leaves)
     try:
         with ocp.StandardCheckpointer() as ckptr:
-            raw = ckptr.restore(Path(path).resolve(), target)
-    except Exception as err:  # orbax raises several types for missing, truncated or mismatched files
+            raw = ckptr.restore(Path(path).resolve())
+        raw = {k: np.asarray(v) for k, v in raw.items()}
+    except Exception as err:  # orbax raises several types for missing, truncated or corrupt files
         raise CheckpointError(
             f"checkpoint {path} cannot be restored into this run's state ({type(err).__name__}: {err}); "
             f"delete that folder to resume from the one before it, or start a new run") from err
+    names = {f"{i:05d}": jax.tree_util.keystr(p) for i, (p, _) in enumerate(with_paths)}
+    problems = [f"{names[k]} is missing there" for k in sorted(set(want) - set(raw))]
+    problems += [f"leaf #{int(k)} that this state lacks" for k in sorted(set(raw) - set(want))]
+    problems += [f"{names[k]} is {raw[k].dtype}{list(raw[k].shape)} there, {v.dtype}{list(v.shape)} here"
+                 for k, v in want.items() if k in raw and (raw[k].shape, raw[k].dtype) != (v.shape, v.dtype)]
+    if problems:
+        shown = "; ".join(problems[:3]) + (f"; and {len(problems) - 3} more" if len(problems) > 3 else "")
+        raise CheckpointError(
+            f"checkpoint {path} holds another state than this run's ({shown}): it was written by a run of "
+            f"another config or version; resume it with the config.json it was made with, or start a new run")
     out = []
     for i, x in enumerate(leaves):
         r = raw.get(f"{i:05d}")
         if r is None:
             out.append(x)
         elif _is_key(x):
-            out.append(jax.random.wrap_key_data(np.asarray(r), impl=jax.random.key_impl(x)))
+            out.append(jax.random.wrap_key_data(r, impl=jax.random.key_impl(x)))
         else:
-            out.append(np.asarray(r))
+            out.append(r)
     return jax.tree.unflatten(treedef, out)
