@@ -7,9 +7,11 @@ discriminator loss, steps per second and ETA.
 
 import argparse
 import datetime
+import errno
 import functools
 import json
 import math
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -37,10 +39,14 @@ def new_run_dir(out: Path, cfg: Config) -> Path:
     """out/<date>-<env>-<algo>-s<seed>, with -2, -3... appended: an existing folder is never reused."""
     stem = f"{datetime.date.today().isoformat()}-{cfg.env}-{cfg.algo}-s{cfg.seed}"
     path, n = out / stem, 1
-    while path.exists():
-        n += 1
-        path = out / f"{stem}-{n}"
-    path.mkdir(parents=True)
+    try:
+        while path.exists():
+            n += 1
+            path = out / f"{stem}-{n}"
+        path.mkdir(parents=True)
+    except OSError as err:  # read-only or full disk, --out below a file, no permission
+        raise ConfigError(f"--out {out}: cannot create the run folder {path} ({err.strerror or err}); "
+                          f"choose a writable folder with --out") from err
     return path
 
 
@@ -241,7 +247,14 @@ def resolve(args) -> tuple[Config, Path]:
         saved_path = args.resume / "config.json"
         if not saved_path.is_file():
             raise ConfigError(f"--resume {args.resume}: no config.json there; is it a run folder of guitar_jax.run?")
-        saved = config_from_dict(json.loads(saved_path.read_text()), source=str(saved_path))
+        try:
+            raw = json.loads(saved_path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            raise ConfigError(f"--resume {args.resume}: config.json is not valid JSON ({err}); "
+                              f"the run folder is damaged, start a new run") from None
+        if not isinstance(raw, dict):
+            raise ConfigError(f"--resume {args.resume}: config.json holds a JSON {type(raw).__name__}, not an object")
+        saved = config_from_dict(raw, source=str(saved_path))
         asked = dict(env=args.env or saved.env, algo=args.algo or saved.algo, preset=args.preset or saved.preset)
         changed = {k: (getattr(saved, k), v) for k, v in asked.items() if getattr(saved, k) != v}
         if overrides:
@@ -260,17 +273,39 @@ def main(argv=None) -> int:
     if args.list_keys:
         print("\n".join(valid_keys()))
         return 0
+    run_dir = made = None  # made: the run folder this call created, removed if it fails before any result
+
+    def discard_unstarted():
+        if made is not None and not (made / "metrics.jsonl").exists() and not (made / "checkpoints").exists():
+            shutil.rmtree(made, ignore_errors=True)
+
     try:
         cfg, run_dir = resolve(args)
         if run_dir is None:
-            run_dir = new_run_dir(args.out, cfg)
+            run_dir = made = new_run_dir(args.out, cfg)
             (run_dir / "config.json").write_text(cfg.to_json())
+        elif checkpoint.latest(run_dir / "checkpoints") is None and (run_dir / "metrics.jsonl").exists():
+            # Killed before its first checkpoint: start over rather than append to those rows.
+            (run_dir / "metrics.jsonl").unlink()
         _enable_compile_cache()
         print(f"run folder: {run_dir}", flush=True)
         summary = train(cfg, run_dir, progress=not args.no_progress)
-    except (ConfigError, FileNotFoundError, ValueError, NonFiniteError, checkpoint.CheckpointError) as err:
-        print(f"error: {err}", file=sys.stderr)
+    except (ConfigError, OSError, ValueError, NonFiniteError, checkpoint.CheckpointError) as err:
+        message = str(err)
+        if isinstance(err, OSError) and not isinstance(err, FileNotFoundError):
+            # A write into the run folder failed (disk full, permissions): say what to do next.
+            discard_unstarted()
+            cause = "the disk is full" if err.errno == errno.ENOSPC else "a write failed"
+            resumable = run_dir is not None and run_dir.is_dir() and checkpoint.latest(run_dir / "checkpoints")
+            message = (f"{err} ({cause}; run folder {run_dir}). Free disk space or fix the folder's permissions, "
+                       + (f"then resume with --resume {run_dir}" if resumable else "then start the run again"))
+        elif not isinstance(err, NonFiniteError):  # a diverged run keeps its folder to look into
+            discard_unstarted()
+        print(f"error: {message}", file=sys.stderr)
         return 2
+    except BaseException:  # e.g. Ctrl-C while tracing: no empty run folder is left behind
+        discard_unstarted()
+        raise
     print(json.dumps(summary, indent=2))
     return 0
 
