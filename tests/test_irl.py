@@ -1,6 +1,7 @@
 """End-to-end IRL on the pointmass task: learning, resume == uninterrupted, the README example."""
 
 import json
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -55,20 +56,25 @@ def test_guitar_learns_pointmass_past_threshold(pointmass_data, references):
     assert ret > threshold, (ret, references)
 
 
+def readme_example() -> str:
+    """The Python block of the README's "Library use" section."""
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = text[text.index("## Library use"):]
+    return section[section.index("```python") + len("```python"):section.index("```", section.index("```python") + 9)]
+
+
 def test_readme_library_example_vmaps_over_seeds(pointmass_data):
-    """The README's library use: jit(vmap(step)) over 2 seeds equals each seed run alone."""
-    expert, offline = pointmass_data
-    env = gj.make_env("pointmass")
-    cfg = gj.load_config("guitar", env="pointmass", preset="cpu",
-                         overrides={**SMALL, "num_envs": 16, "disc_every": 1_280, "total_env_steps": 1_280})
-    algo = gj.irl.make(cfg, env, expert=expert, resets=gj.resets.from_dataset(offline, env))
-    keys = jax.random.split(jax.random.key(0), 2)
-    states = jax.vmap(algo.init)(keys)
-    states, metrics = jax.jit(jax.vmap(algo.step))(states)
+    """The README's library example runs as written; each seed of jit(vmap(step)) equals that
+    seed run alone."""
+    ns = {}
+    exec(compile(readme_example(), "README.md", "exec"), ns)
+    algo, states, metrics = ns["algo"], ns["states"], ns["metrics"]
+    assert metrics["disc/loss"].shape == (4,)
+    keys = jax.random.split(jax.random.key(0), 4)
     step = jax.jit(algo.step)
-    # Batched matmuls sum in another order than unbatched ones; over 2 PPO calls (32 SGD steps)
-    # and 200 physics steps that float32 reordering grows to ~1e-4 relative, far below the
-    # differences between seeds, which the last assertion checks.
+    # Batched matmuls sum in another order than unbatched ones; over one outer iteration (2 PPO
+    # calls, 32 SGD steps, 1280 physics steps per seed) that float32 reordering grows to ~1e-4
+    # relative (1e-2 after 15 calls), far below the differences between seeds checked last.
     for i in range(2):
         alone, m = step(algo.init(keys[i]))
         np.testing.assert_allclose(metrics["disc/loss"][i], m["disc/loss"], rtol=2e-3, atol=1e-4)
