@@ -103,6 +103,10 @@ def restore(path: Path, template):
             out.append(x)
         elif _is_key(x):
             out.append(jax.random.wrap_key_data(r, impl=jax.random.key_impl(x)))
+        elif getattr(x, "weak_type", False):
+            # A weakly typed leaf (a Python float in a struct, e.g. brax's normalizer std_eps) stays
+            # weak: as a plain array it would make every jitted function of the state compile again.
+            out.append(x.at[...].set(r))
         else:
             out.append(r)
     return jax.tree.unflatten(treedef, out)
