@@ -1,0 +1,174 @@
+"""Env steps/s of the full GUITAR loop (`guitar_jax.irl.make`) with SAC at the paper's update-to-data ratio.
+
+The config is `load_config("guitar", env, preset="paper")` (SAC, paper hyperparameters) with
+`num_envs = N`, `sac.train_freq * N = sac.grad_steps` (UTD 1, as paper.toml's 4 x 16 = 64),
+`sac.learning_starts = 0` (every timed call takes its gradient steps) and data-free inputs:
+synthetic expert (s, a) of the env's sizes and a reset buffer of start states at random t
+(alpha 0.5); the loop's speed does not depend on the data's values.
+
+One outer iteration (`algo.step`, jitted, state donated) is `calls` solver calls followed by the
+learner rollout and the discriminator update. Its time is t(calls) = calls * c + o. Timing two
+budgets (calls = 1 and 3, two compiles, timed in alternation) gives the solver call c and the per-iteration overhead o
+apart; the loop's env steps/s at the paper's disc_every (10,000 env steps per discriminator
+update) is then per_iteration / (calls * c + o). For other N one budget is timed and the
+overhead, which does not depend on N (its sizes are fixed by learner_trajectories and the
+discriminator batch), is taken from the two-budget N.
+
+    python benchmarks/guitar_loop.py [--env ant] [--envs 1 16 64]
+"""
+
+import argparse
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import guitar_jax as gj
+from guitar_jax.config import load_config
+from guitar_jax.irl.discriminator import Batch
+
+try:
+    from benchmarks.env_throughput import reset_buffer
+except ImportError:  # run as a script
+    from env_throughput import reset_buffer
+
+PAPER_DISC_EVERY = 10_000
+GRAD_STEPS_PER_CALL = 64  # paper.toml: train_freq 4 x 16 envs = 64 = grad_steps
+
+
+def utd1_sizes(num_envs: int) -> tuple[int, int]:
+    """(train_freq, grad_steps) with train_freq * num_envs = grad_steps (UTD 1), keeping the
+    paper's 64 transitions and gradient steps per call where num_envs divides 64."""
+    train_freq = max(1, GRAD_STEPS_PER_CALL // num_envs)
+    return train_freq, train_freq * num_envs
+
+
+def synthetic_expert(env, n: int = 10_000, seed: int = 0) -> Batch:
+    rng = np.random.default_rng(seed)
+    return Batch(obs=jnp.asarray(rng.normal(size=(n, env.observation_size)), jnp.float32),
+                 action=jnp.asarray(rng.uniform(-1, 1, size=(n, env.action_size)), jnp.float32))
+
+
+def make_config(env_name: str, num_envs: int, calls: int):
+    train_freq, grad_steps = utd1_sizes(num_envs)
+    return load_config("guitar", env=env_name, preset="paper", overrides={
+        "num_envs": num_envs, "sac.train_freq": train_freq, "sac.grad_steps": grad_steps,
+        "sac.learning_starts": 0, "disc_every": calls * train_freq * num_envs,
+    })
+
+
+def build(env, env_name: str, num_envs: int, calls: int, expert, resets) -> dict:
+    """The compiled outer iteration of `calls` solver calls, its first state, and its sizes."""
+    cfg = make_config(env_name, num_envs, calls)
+    algo = gj.irl.make(cfg, env, expert=expert, resets=resets)
+    assert algo.env_steps_per_iteration == calls * cfg.sac.train_freq * num_envs
+    t0 = time.perf_counter()
+    state = jax.jit(algo.init)(jax.random.key(0))
+    step = jax.jit(algo.step, donate_argnums=0).lower(state).compile()
+    return {"step": step, "state": state, "calls": calls, "compile_s": time.perf_counter() - t0,
+            "env_steps": algo.env_steps_per_iteration, "grad_steps": calls * cfg.sac.grad_steps,
+            "train_freq": cfg.sac.train_freq, "grad_steps_per_call": cfg.sac.grad_steps,
+            "batch_size": cfg.sac.batch_size, "disc_batch": cfg.disc.batch_size,
+            "learner_trajectories": cfg.learner_trajectories, "times_s": []}
+
+
+def run_once(b: dict) -> float:
+    t = time.perf_counter()
+    b["state"], metrics = b["step"](b["state"])
+    jax.block_until_ready(b["state"])
+    dt = time.perf_counter() - t
+    b["times_s"].append(dt)
+    b["finite"] = bool(np.isfinite(float(metrics["train/critic_loss"])))
+    return dt
+
+
+def time_alternating(builds: list[dict], repeats: int) -> None:
+    """One warm-up run of each, then `repeats` rounds in alternation; best of the rounds counts.
+
+    Alternation means a burst of load on the shared machine hits every budget alike, so their
+    difference (the solver call) stays meaningful.
+    """
+    for b in builds:
+        run_once(b)
+    for _ in range(repeats):
+        for b in builds:
+            run_once(b)
+    for b in builds:
+        b["iteration_s"] = min(b["times_s"][1:])
+
+
+def summary(b: dict) -> dict:
+    return {k: v for k, v in b.items() if k not in ("step", "state")}
+
+
+def project(num_envs: int, per_call_s: float, overhead_s: float, disc_every: int = PAPER_DISC_EVERY) -> dict:
+    """Env steps/s and seconds per env and gradient step of the loop at `disc_every`."""
+    train_freq, grad_steps = utd1_sizes(num_envs)
+    per_call = train_freq * num_envs
+    calls = max(1, disc_every // per_call)
+    seconds = calls * per_call_s + overhead_s
+    return {"disc_every": calls * per_call, "env_steps_per_s": calls * per_call / seconds,
+            "s_per_env_step": seconds / (calls * per_call), "s_per_grad_step": seconds / (calls * grad_steps)}
+
+
+def measure(env_name: str, sizes, anchor: int | None = None, repeats: int = 2, anchor_calls=(1, 3),
+            overhead: float | None = None) -> dict:
+    """Loop cost for every N in `sizes`; two budgets (`anchor_calls`) at `anchor` (default: 16
+    if present, else the first size) separate the solver call from the per-iteration overhead,
+    unless `overhead` (seconds per iteration, measured earlier on this env) is given."""
+    env = gj.make_env(env_name)
+    expert, resets = synthetic_expert(env), reset_buffer(env)
+    sizes = list(sizes)
+    if overhead is None:
+        anchor = anchor if anchor is not None else (16 if 16 in sizes else sizes[0])
+        order = [anchor] + [n for n in sizes if n != anchor]
+    else:
+        anchor, order = None, sizes
+    rows = {}
+    for n in order:
+        train_freq, grad_steps = utd1_sizes(n)
+        per_call = train_freq * n
+        if n == anchor:
+            lo, hi = (build(env, env_name, n, k, expert, resets) for k in anchor_calls)
+            time_alternating([lo, hi], repeats)
+            per_call_s = max((hi["iteration_s"] - lo["iteration_s"]) / (hi["calls"] - lo["calls"]), 1e-9)
+            overhead = max(lo["iteration_s"] - lo["calls"] * per_call_s, 0.0)
+            timed = [lo, hi]
+        else:
+            # Two calls where a call is short, so an error in the overhead weighs half as much.
+            one = build(env, env_name, n, 2 if grad_steps <= GRAD_STEPS_PER_CALL else 1, expert, resets)
+            time_alternating([one], repeats)
+            per_call_s = max((one["iteration_s"] - overhead) / one["calls"], 1e-9)
+            timed = [one]
+        measured = timed[-1]
+        rows[n] = {
+            "env": env_name, "num_envs": n, "train_freq": train_freq, "grad_steps_per_call": grad_steps,
+            "utd": grad_steps / per_call, "solver_call_s": per_call_s,
+            "solver_s_per_env_step": per_call_s / per_call, "solver_s_per_grad_step": per_call_s / grad_steps,
+            "overhead_s_per_iteration": overhead, "overhead_from": anchor,
+            "measured_env_steps_per_s": measured["env_steps"] / measured["iteration_s"],
+            "measured_disc_every": measured["env_steps"],
+            "paper": project(n, per_call_s, overhead),
+            "timed": [summary(b) for b in timed],
+        }
+        del timed
+        print(f"  guitar loop {env_name} N={n}: solver call {per_call_s:.3f} s ({per_call} env steps, {grad_steps} grad "
+              f"steps), overhead {overhead:.3f} s/iteration -> {rows[n]['paper']['env_steps_per_s']:.1f} env steps/s "
+              f"at disc_every {rows[n]['paper']['disc_every']}", flush=True)
+    return {"env": env_name, "anchor": anchor, "rows": [rows[n] for n in sizes]}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", default="ant")
+    p.add_argument("--envs", type=int, nargs="+", default=[1, 16, 64])
+    p.add_argument("--repeats", type=int, default=2)
+    args = p.parse_args(argv)
+    res = measure(args.env, args.envs, repeats=args.repeats)
+    for r in res["rows"]:
+        print(r["num_envs"], r["paper"], r["measured_env_steps_per_s"])
+
+
+if __name__ == "__main__":
+    main()

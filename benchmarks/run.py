@@ -1,0 +1,387 @@
+"""The benchmark suite: every row side by side in one process, one JSON and one markdown table.
+
+    python -m benchmarks                 # full CPU suite (about 40 min on 2 cores, warm compile cache)
+    python -m benchmarks --quick         # fewer envs, sizes and steps (about 10 min, warm cache)
+    python -m benchmarks --only 1 3      # some rows (numbers or names: env update loop sb3 brax)
+    python -m benchmarks --gpu           # the same rows at large batch (4096+ envs) on a GPU
+    python -m benchmarks --gpu --smoke   # tiny sizes on any machine: checks the GPU code path
+
+Rows:
+  1 env     env steps/s of TrainEnv (auto-reset from a ResetBuffer) vs raw jit(vmap(mjx.step)) in
+            lax.scan (env_throughput.py), and vs native MuJoCo rollout on the same model (native_rollout.py).
+  2 update  SAC and PPO updates/s vs the measured float32 matmul roofline; Brax's SAC update (sac_update.py,
+            ppo_update.py), timed in alternation.
+  3 loop    the full GUITAR loop (irl.make, SAC at UTD 1) in env steps/s as the env batch grows (guitar_loop.py).
+  4 sb3     stable-baselines3 SAC (paper hyperparameters) on gymnasium's Ant-v5 / Humanoid-v5 vs our
+            GUITAR loop at the same UTD (sb3_ref.py; needs pip install -e .[bench]).
+  5 brax    Brax's sac.train / ppo.train vs our plain SAC / PPO on our Ant env, same env count and UTD,
+            and the GUITAR loop vs Brax SAC (brax_peer.py, vs_brax.py).
+
+Writes benchmarks/results/<machine>-<date>[-quick|-gpu|-smoke][-only-...].json and prints the
+table (row, ours, reference, ratio, goal, command). A row that fails is reported as failed and
+the others still run. The compile cache (JAX_COMPILATION_CACHE_DIR) makes reruns much faster:
+on 2 cores a cold compile of one GUITAR loop config takes minutes.
+"""
+
+import argparse
+import dataclasses
+import datetime
+import json
+import os
+import sys
+import time
+import traceback
+
+ROW_NAMES = {"1": "env", "2": "update", "3": "loop", "4": "sb3", "5": "brax"}
+
+
+@dataclasses.dataclass(frozen=True)
+class Profile:
+    name: str
+    env_names: tuple = ("ant", "humanoid")  # rows 1 and 4
+    env_batch: int = 256
+    env_steps: int = 100  # env steps per timed rollout (row 1)
+    native_threads: int = 2
+    sac_grad_steps: int = 64  # gradient steps per timed SAC update call (row 2)
+    update_rounds: int = 5
+    ppo_envs: int = 256  # row 2: PPOConfig defaults (Brax's Ant layout) on this many envs
+    ppo: dict = dataclasses.field(default_factory=dict)  # PPOConfig overrides of row 2
+    loop_sizes: tuple = (1, 16, 64, 256, 1024)
+    loop_repeats: int = 2
+    compare_envs: int = 16  # N of the GUITAR loop in rows 4 and 5 (paper.toml: 16)
+    sb3_timed_steps: int = 1024
+    sb3_learning_starts: int | None = None  # None: paper.toml's 10,000
+    peer: dict = dataclasses.field(default_factory=dict)  # brax_peer.PeerSizes overrides
+    peer_algos: tuple = ("sac", "ppo")
+
+
+PROFILES = {
+    "full": Profile("full", peer={"sac_chunk_calls": 32, "ppo_chunk_calls": 4}),
+    "quick": Profile("quick", env_names=("ant",), env_steps=20, sac_grad_steps=16, update_rounds=3, ppo_envs=64,
+                     loop_sizes=(1, 16, 64), sb3_timed_steps=256),
+    "gpu": Profile("gpu", env_batch=4096, native_threads=os.cpu_count() or 2, ppo_envs=4096,
+                   loop_sizes=(256, 1024, 4096, 16384), compare_envs=4096, sb3_timed_steps=1024,
+                   peer={"sac_envs": 4096, "sac_chunk_calls": 8, "sac_learning_starts": 8192, "sac_buffer": 1_000_000,
+                         "ppo_envs": 4096, "ppo_unroll": 5, "ppo_unrolls": 16, "ppo_minibatches": 32,
+                         "ppo_chunk_calls": 5, "eval_episodes": 16}),
+}
+
+
+def smoke(p: Profile) -> Profile:
+    """Tiny sizes for every row of profile `p`: the same code path in minutes (numbers mean nothing)."""
+    return dataclasses.replace(
+        p, name=p.name + "-smoke", env_names=("ant",), env_batch=8, env_steps=4, native_threads=2, sac_grad_steps=4,
+        update_rounds=1, ppo_envs=8, ppo={"unroll_length": 4, "num_unrolls": 2, "num_minibatches": 4,
+                                          "num_updates_per_batch": 2},
+        loop_sizes=(4, 8), loop_repeats=1, compare_envs=4, sb3_timed_steps=64, sb3_learning_starts=256,
+        peer={"sac_envs": 4, "sac_chunk_calls": 2, "sac_learning_starts": 64, "sac_buffer": 4096, "ppo_envs": 8,
+              "ppo_unroll": 4, "ppo_unrolls": 2, "ppo_minibatches": 4, "ppo_epochs": 2, "ppo_chunk_calls": 1})
+
+
+def _fmt(x, unit=""):
+    if x is None:
+        return "—"
+    if isinstance(x, str):
+        return x
+    if abs(x) >= 100:
+        s = f"{x:,.0f}"
+    elif abs(x) >= 10:
+        s = f"{x:.1f}"
+    else:
+        s = f"{x:.3g}"
+    return s + unit
+
+
+def table_row(row, ours, reference, ratio, goal, command, met=None):
+    return {"row": row, "ours": ours, "reference": reference, "ratio": ratio, "goal": goal, "command": command,
+            "met": met}
+
+
+# --- row 1 ------------------------------------------------------------------------------------
+def row_env(p: Profile, ctx: dict) -> tuple[dict, list]:
+    from benchmarks import env_throughput, native_rollout
+
+    out, table = {}, []
+    for name in p.env_names:
+        print(f"[1] env throughput {name} B={p.env_batch}", flush=True)
+        mjx_res = env_throughput.measure(name, p.env_batch, p.env_steps)
+        native = native_rollout.measure(name, p.env_batch, p.env_steps * mjx_res["substeps"], threads=p.native_threads)
+        out[name] = {"mjx": mjx_res, "native": native}
+        w, r, n = mjx_res["wrapped_env_steps_per_s"], mjx_res["raw_env_steps_per_s"], native["native_env_steps_per_s"]
+        cmd = f"python benchmarks/env_throughput.py --envs {name} --batch {p.env_batch} --steps {p.env_steps}"
+        table.append(table_row(f"1 env layer vs raw MJX ({name}, B={p.env_batch})", f"{_fmt(w)} env steps/s",
+                               f"{_fmt(r)} (raw mjx.step, per substep)", mjx_res["ratio"], ">= 0.8x", cmd,
+                               mjx_res["ratio"] >= 0.8))
+        cmd = (f"python benchmarks/native_rollout.py --envs {name} --batch {p.env_batch} "
+               f"--substeps {p.env_steps * mjx_res['substeps']} --threads {p.native_threads}")
+        table.append(table_row(f"1 env layer vs native MuJoCo ({name}, B={p.env_batch}, {p.native_threads} threads)",
+                               f"{_fmt(w)} env steps/s", f"{_fmt(n)} (mujoco.rollout)", w / n,
+                               "— (physical limit)", cmd))
+    return out, table
+
+
+# --- row 2 ------------------------------------------------------------------------------------
+def load_sac_update():
+    """benchmarks/sac_update.py parses its CLI (and may pin CPU affinity) at import: import it
+    with an argv that keeps every core."""
+    argv = sys.argv
+    sys.argv = ["sac_update.py", "--threads", str(os.cpu_count() or 1)]
+    try:
+        from benchmarks import sac_update
+    finally:
+        sys.argv = argv
+    return sac_update
+
+
+def row_update(p: Profile, ctx: dict) -> tuple[dict, list]:
+    import jax
+
+    from benchmarks import ppo_update
+    from guitar_jax.agents import ppo
+
+    su = load_sac_update()
+    args = argparse.Namespace(batch=256, grad_steps=p.sac_grad_steps, hidden=256, obs=27, act=8)
+    print(f"[2] updates: SAC ({args.grad_steps} grad steps/call, batch {args.batch}), Brax SAC, PPO on "
+          f"{p.ppo_envs} envs, matmul", flush=True)
+    data = su.fake_data(jax.random.key(42), su.BUFFER, args.obs, args.act)
+    t0 = time.perf_counter()
+    ours_fn, ours_state, ours_xla = su.make_ours(args, data)
+    brax_fn, brax_state, brax_xla = su.make_brax(args, data)
+    ppo_cfg = ppo.PPOConfig(**p.ppo)
+    ppo_fn, ppo_state, ppo_info = ppo_update.make(ppo_cfg, p.ppo_envs)
+    mm_big, mm_big_flops = su.make_matmul(2048)
+    mm_chain, mm_chain_flops = su.make_chain(args.batch, args.hidden)
+    compile_s = time.perf_counter() - t0
+    for _ in range(2):  # warm-up: first executions allocate
+        ours_state, brax_state, ppo_state = ours_fn(ours_state), brax_fn(brax_state), ppo_fn(ppo_state)
+    jax.block_until_ready((ours_state, brax_state, ppo_state))
+    best = {"ours": 1e9, "brax": 1e9, "ppo": 1e9, "mm": 1e9, "chain": 1e9}
+    for _ in range(p.update_rounds):
+        best["mm"] = min(best["mm"], su.timed(mm_big, 3))
+        best["chain"] = min(best["chain"], su.timed(mm_chain, 3))
+        t, ours_state = su.best_time(ours_fn, ours_state, None)
+        best["ours"] = min(best["ours"], t)
+        t, brax_state = su.best_time(brax_fn, brax_state, None)
+        best["brax"] = min(best["brax"], t)
+        t, ppo_state = su.best_time(ppo_fn, ppo_state, None)
+        best["ppo"] = min(best["ppo"], t)
+    g = args.grad_steps
+    mm_rate = mm_big_flops / best["mm"]
+    ours_flops = su.analytic_flops(args.obs, args.act, args.hidden, args.batch, policy_forwards=2)
+    brax_flops = su.analytic_flops(args.obs, args.act, args.hidden, args.batch, policy_forwards=3)
+    ours_ups, brax_ups = g / best["ours"], g / best["brax"]
+    ppo_mb_ups = ppo_info["updates_per_step"] / best["ppo"]
+    ppo_rate = ppo_info["flop_per_step"] / best["ppo"]
+    out = {
+        "batch": args.batch, "obs": args.obs, "act": args.act, "hidden": [args.hidden] * 2, "grad_steps_per_call": g,
+        "matmul_gflops_2048": mm_rate / 1e9, "matmul_gflops_256_chain": mm_chain_flops / best["chain"] / 1e9,
+        "sac_ours_updates_per_s": ours_ups, "sac_brax_updates_per_s": brax_ups,
+        "sac_ours_gflop_per_update": ours_flops / 1e9, "sac_brax_gflop_per_update": brax_flops / 1e9,
+        "sac_ours_xla_gflop_per_update": ours_xla / 1e9, "sac_brax_xla_gflop_per_update": brax_xla / 1e9,
+        "sac_ours_roofline_fraction": ours_ups * ours_flops / mm_rate,
+        "sac_brax_roofline_fraction": brax_ups * brax_flops / mm_rate,
+        "ppo_config": dataclasses.asdict(ppo_cfg), "ppo_envs": p.ppo_envs, **{f"ppo_{k}": v for k, v in ppo_info.items()},
+        "ppo_step_s": best["ppo"], "ppo_minibatch_updates_per_s": ppo_mb_ups,
+        "ppo_gflop_per_s": ppo_rate / 1e9, "ppo_roofline_fraction": ppo_rate / mm_rate,
+        "compile_s": compile_s, "rounds": p.update_rounds,
+    }
+    cmd_sac = f"python benchmarks/sac_update.py --grad-steps {g} --rounds {p.update_rounds}"
+    roof = f"{_fmt(mm_rate / 1e9)} GFLOP/s matmul (2048^3)"
+    table = [
+        table_row("2 SAC update vs f32 matmul roofline (batch 256, 2x256)",
+                  f"{_fmt(ours_ups)} upd/s = {_fmt(ours_ups * ours_flops / 1e9)} GFLOP/s",
+                  f"{_fmt(mm_rate / ours_flops)} upd/s at {roof}", ours_ups * ours_flops / mm_rate, "— (fraction)",
+                  cmd_sac),
+        table_row("2 SAC update: ours vs Brax's SAC update", f"{_fmt(ours_ups)} upd/s", f"{_fmt(brax_ups)} upd/s (Brax)",
+                  ours_ups / brax_ups, "—", cmd_sac),
+        table_row(f"2 PPO minibatch update vs roofline ({p.ppo_envs} envs, minibatch {ppo_info['minibatch']})",
+                  f"{_fmt(ppo_mb_ups)} upd/s = {_fmt(ppo_rate / 1e9)} GFLOP/s",
+                  f"{_fmt(mm_rate / ppo_info['flop_per_step'] * ppo_info['updates_per_step'])} upd/s at {roof}",
+                  ppo_rate / mm_rate, "— (fraction)", f"python benchmarks/ppo_update.py --envs {p.ppo_envs}"),
+    ]
+    return out, table
+
+
+# --- row 3 ------------------------------------------------------------------------------------
+def loop_results(p: Profile, ctx: dict, env_name: str, sizes) -> dict:
+    """GUITAR loop rows per N, measured once per process (rows 4 and 5 reuse row 3's). The
+    anchor N (profile.compare_envs), where two budgets separate solver and overhead, is measured
+    along with the first request of each env."""
+    from benchmarks import guitar_loop
+
+    cache = ctx.setdefault("loop", {})
+    missing = [n for n in sizes if (env_name, n) not in cache]
+    if missing:
+        if (env_name, p.compare_envs) not in cache and p.compare_envs not in missing:
+            missing = [p.compare_envs] + missing
+        res = guitar_loop.measure(env_name, missing, anchor=p.compare_envs if p.compare_envs in missing else None,
+                                  repeats=p.loop_repeats,
+                                  overhead=None if p.compare_envs in missing else
+                                  cache[(env_name, p.compare_envs)]["overhead_s_per_iteration"])
+        for r in res["rows"]:
+            cache[(env_name, r["num_envs"])] = r
+    return {n: cache[(env_name, n)] for n in sizes}
+
+
+def row_loop(p: Profile, ctx: dict) -> tuple[dict, list]:
+    print(f"[3] GUITAR loop ant, N in {list(p.loop_sizes)}", flush=True)
+    res = loop_results(p, ctx, "ant", p.loop_sizes)
+    table = []
+    for n, r in res.items():
+        pp = r["paper"]
+        table.append(table_row(
+            f"3 GUITAR loop, ant, N={n} (train_freq {r['train_freq']}, {r['grad_steps_per_call']} grad steps/call, UTD 1)",
+            f"{_fmt(pp['env_steps_per_s'])} env steps/s = {_fmt(pp['s_per_env_step'] * 1e3)} ms/env step = "
+            f"{_fmt(pp['s_per_grad_step'] * 1e3)} ms/grad step",
+            f"solver {_fmt(r['solver_s_per_grad_step'] * 1e3)} ms/grad step; disc+rollout "
+            f"{_fmt(r['overhead_s_per_iteration'])} s per {pp['disc_every']} steps", None, "—",
+            f"python benchmarks/guitar_loop.py --envs {n}"))
+    return {str(n): r for n, r in res.items()}, table
+
+
+# --- row 4 ------------------------------------------------------------------------------------
+def row_sb3(p: Profile, ctx: dict) -> tuple[dict, list]:
+    from benchmarks import sb3_ref
+
+    if not sb3_ref.available():
+        print(f"[4] SB3: {sb3_ref.SKIP}", flush=True)
+        return {"skipped": sb3_ref.SKIP}, [table_row("4 GUITAR loop vs SB3 SAC", sb3_ref.SKIP, "—", None, ">= 2x",
+                                                     'pip install -e ".[bench]"')]
+    out, table = {}, []
+    n = p.compare_envs
+    for name in p.env_names:
+        gym_id = sb3_ref.GYM_IDS[name]
+        print(f"[4] SB3 SAC on {gym_id}", flush=True)
+        ref = sb3_ref.measure(gym_id, p.sb3_timed_steps, learning_starts=p.sb3_learning_starts)
+        ours = loop_results(p, ctx, name, [n])[n]
+        ours_sps = ours["paper"]["env_steps_per_s"]
+        ratio = ours_sps / ref["env_steps_per_s"]
+        out[name] = {"sb3": ref, "guitar_loop": ours}
+        table.append(table_row(
+            f"4 GUITAR loop ({name}, N={n}) vs SB3 SAC ({gym_id}, {ref['num_envs']} envs), UTD 1",
+            f"{_fmt(ours_sps)} env steps/s", f"{_fmt(ref['env_steps_per_s'])} env steps/s (SB3, torch "
+            f"{ref['torch_threads']} thread{'s' if ref['torch_threads'] > 1 else ''})", ratio, ">= 2x",
+            f"python benchmarks/sb3_ref.py --env {gym_id} --timed-steps {p.sb3_timed_steps}", ratio >= 2))
+    return out, table
+
+
+# --- row 5 ------------------------------------------------------------------------------------
+def row_brax(p: Profile, ctx: dict) -> tuple[dict, list]:
+    from benchmarks import brax_peer
+
+    sizes = brax_peer.PeerSizes(**p.peer)
+    print(f"[5] Brax peer: {sizes}", flush=True)
+    res = brax_peer.measure("ant", sizes, p.peer_algos)
+    table = []
+    cmd = "python benchmarks/brax_peer.py"
+    if "sac" in res:
+        r = res["sac"]
+        o, b = r["ours"]["steady_env_steps_per_s"], r["brax"]["steady_env_steps_per_s"]
+        table.append(table_row(f"5 plain SAC: ours vs Brax sac.train (ant, N={r['num_envs']}, UTD {r['utd']:g})",
+                               f"{_fmt(o)} env steps/s", f"{_fmt(b)} env steps/s (Brax)", o / b, "—", cmd))
+        loop = loop_results(p, ctx, "ant", [p.compare_envs])[p.compare_envs]
+        ls = loop["paper"]["env_steps_per_s"]
+        table.append(table_row(f"5 GUITAR loop (ant, N={p.compare_envs}) vs Brax SAC plain RL (N={r['num_envs']}), UTD 1",
+                               f"{_fmt(ls)} env steps/s", f"{_fmt(b)} env steps/s (Brax)", ls / b, ">= 1x", cmd,
+                               ls / b >= 1))
+        res["guitar_loop"] = loop
+    if "ppo" in res:
+        r = res["ppo"]
+        o, b = r["ours"]["steady_env_steps_per_s"], r["brax"]["steady_env_steps_per_s"]
+        table.append(table_row(f"5 plain PPO: ours vs Brax ppo.train (ant, N={r['num_envs']}, batch {r['batch']}, "
+                               f"{r['updates_per_batch']} updates/batch)", f"{_fmt(o)} env steps/s",
+                               f"{_fmt(b)} env steps/s (Brax)", o / b, "—", cmd))
+    return res, table
+
+
+ROWS = {"1": row_env, "2": row_update, "3": row_loop, "4": row_sb3, "5": row_brax}
+
+
+def markdown(table: list) -> str:
+    lines = ["| row | ours | reference | ratio | goal | command |", "|---|---|---|---|---|---|"]
+    for t in table:
+        ratio = "—" if t["ratio"] is None else f"{t['ratio']:.2f}x"
+        if t["met"] is not None:
+            ratio += " (met)" if t["met"] else " (missed)"
+        lines.append(f"| {t['row']} | {t['ours']} | {t['reference']} | {ratio} | {t['goal']} | `{t['command']}` |")
+    return "\n".join(lines)
+
+
+def parse(argv=None):
+    p = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--quick", action="store_true", help="fewer envs, sizes and steps (about 10 min on 2 cores)")
+    p.add_argument("--only", nargs="+", metavar="ROW", help="rows to run: 1-5 or env update loop sb3 brax")
+    p.add_argument("--gpu", action="store_true", help="large-batch sizes (4096+ envs) for a GPU machine")
+    p.add_argument("--smoke", action="store_true", help="tiny sizes: checks the selected profile's code path")
+    p.add_argument("--no-write", action="store_true", help="print the table only")
+    args = p.parse_args(argv)
+    if args.quick and args.gpu:
+        p.error("--quick and --gpu are different profiles; pick one")
+    names = {v: k for k, v in ROW_NAMES.items()}
+    rows = []
+    for r in args.only or list(ROWS):
+        key = names.get(r, r)
+        if key not in ROWS:
+            p.error(f"unknown row {r!r}; valid: {', '.join(f'{k} ({v})' for k, v in ROW_NAMES.items())}")
+        if key not in rows:
+            rows.append(key)
+    args.rows = sorted(rows)
+    return args
+
+
+def main(argv=None):
+    args = parse(argv)
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(os.path.dirname(os.path.dirname(
+        os.path.abspath(__file__))), ".jax_cache"))
+    import jax
+
+    from benchmarks.common import machine, write_result
+
+    profile = PROFILES["gpu" if args.gpu else "quick" if args.quick else "full"]
+    if args.smoke:
+        profile = smoke(profile)
+    platform = jax.devices()[0].platform
+    if args.gpu and platform != "gpu":
+        print(f"warning: --gpu on a {platform} machine ({jax.devices()[0].device_kind})", flush=True)
+    command = "python -m benchmarks" + "".join(f" {a}" for a in (argv if argv is not None else sys.argv[1:]))
+    print(f"{command}: profile {profile.name}, rows {args.rows}, machine {machine()}, "
+          f"devices {[d.device_kind for d in jax.devices()]}", flush=True)
+    ctx, results, table, errors = {}, {}, [], {}
+    t_start, load_start = time.perf_counter(), os.getloadavg()[0]
+    for key in args.rows:
+        t0 = time.perf_counter()
+        try:
+            raw, rows = ROWS[key](profile, ctx)
+        except Exception as err:  # one failing row must not lose the others
+            traceback.print_exc()
+            errors[key] = f"{type(err).__name__}: {err}"
+            raw, rows = {"error": errors[key]}, [table_row(f"{key} {ROW_NAMES[key]}", f"failed: {errors[key][:200]}",
+                                                           "—", None, "—", f"python -m benchmarks --only {key}")]
+        raw = {"wall_s": time.perf_counter() - t0, **raw} if isinstance(raw, dict) else raw
+        results[f"{key}-{ROW_NAMES[key]}"] = raw
+        table += rows
+        print(markdown(rows), flush=True)
+    md = markdown(table)
+    print("\n" + md)
+    payload = {"command": command, "profile": dataclasses.asdict(profile), "rows_run": args.rows,
+               "wall_s": time.perf_counter() - t_start, "load_avg_1m_start": load_start,
+               "load_avg_1m_end": os.getloadavg()[0], "cpu_count": os.cpu_count(), "python": sys.version.split()[0],
+               "table": table, "markdown": md, "errors": errors, "results": _jsonable(results)}
+    if not args.no_write:
+        suffix = "" if profile.name == "full" else f"-{profile.name}"
+        if args.only:
+            suffix += "-only-" + "-".join(args.rows)
+        path = write_result("suite", payload)
+        final = path.with_name(f"{machine()}-{datetime.date.today().isoformat()}{suffix}.json")
+        path.replace(final)
+        print(f"wrote {final}")
+    return 1 if errors else 0
+
+
+def _jsonable(x):
+    return json.loads(json.dumps(x, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
