@@ -87,8 +87,7 @@ def restore(path: Path, template):
             f"checkpoint {path} cannot be restored into this run's state ({type(err).__name__}: {err}); "
             f"delete that folder to resume from the one before it, or start a new run") from err
     names = {f"{i:05d}": jax.tree_util.keystr(p) for i, (p, _) in enumerate(with_paths)}
-    problems = [f"{names[k]} is missing there" for k in sorted(set(want) - set(raw))]
-    problems += [f"leaf #{int(k)} that this state lacks" for k in sorted(set(raw) - set(want))]
+    problems = [f"{len(raw)} stored arrays there, {len(want)} here"] if set(raw) != set(want) else []
     problems += [f"{names[k]} is {raw[k].dtype}{list(raw[k].shape)} there, {v.dtype}{list(v.shape)} here"
                  for k, v in want.items() if k in raw and (raw[k].shape, raw[k].dtype) != (v.shape, v.dtype)]
     if problems:
