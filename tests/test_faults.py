@@ -1,0 +1,278 @@
+"""Faults of a run: SIGKILL and resume, a kill during a checkpoint save, non-finite losses, determinism.
+
+One small IRL problem (MM, PPO on 64 pointmass envs, 3 evaluations of 20k env steps) is run
+uninterrupted in this process; everything else is compared with it. The SIGKILL test runs the real
+CLI in subprocesses, started in a background thread once the in-process run is done, so that they
+load its compiled programs from the shared XLA cache (see `_subprocess_env`) and run while the
+other in-process tests do.
+"""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from guitar_jax import checkpoint
+from guitar_jax import run as run_lib
+from guitar_jax.config import load_config
+from guitar_jax.paths import cache_dir
+
+pytestmark = pytest.mark.slow
+
+STEPS = 61_440
+SETS = {"num_envs": 64, "disc_every": 10_240, "eval_every": 20_480, "eval_episodes": 16,
+        "disc.batch_size": 512, "bc.steps": 2_000}
+CLI = (["--env", "pointmass", "--algo", "mm", "--steps", str(STEPS)]
+       + [a for k, v in SETS.items() for a in ("--set", f"{k}={v}")] + ["--no-progress"])
+SUBPROCESS_TIMEOUT_S = 900
+
+
+def small_config():
+    return load_config("mm", "pointmass", "cpu", {**SETS, "total_env_steps": STEPS})
+
+
+def rows(run_dir: Path) -> list[dict]:
+    return [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+
+
+def comparable(run_dir: Path) -> list[dict]:
+    """metrics.jsonl without the wall-clock keys (time/...)."""
+    return [{k: v for k, v in r.items() if not k.startswith("time/")} for r in rows(run_dir)]
+
+
+def checkpoints(run_dir: Path) -> list[str]:
+    return sorted(p.name for p in (run_dir / "checkpoints").iterdir())
+
+
+def _subprocess_env(tmp: Path) -> dict:
+    """Environment of a CLI subprocess: its cache root (GUITAR_JAX_CACHE) is a temporary folder whose
+    datasets/ is this machine's dataset cache and whose xla/ (where run.main puts its compile cache)
+    is the XLA cache of this test session, so the subprocess neither collects data nor recompiles
+    what this process compiled."""
+    from guitar_jax.data import get_dataset
+
+    get_dataset("pointmass_expert")  # built on first use, before a subprocess would race to build it
+    root = tmp / "guitar_jax_cache"
+    root.mkdir()
+    xla = Path(jax.config.jax_compilation_cache_dir or cache_dir() / "xla")
+    xla.mkdir(parents=True, exist_ok=True)
+    (root / "datasets").symlink_to(cache_dir() / "datasets", target_is_directory=True)
+    (root / "xla").symlink_to(xla, target_is_directory=True)
+    return {**os.environ, "GUITAR_JAX_CACHE": str(root), "JAX_COMPILATION_CACHE_DIR": str(xla),
+            "JAX_PLATFORMS": "cpu"}
+
+
+class KilledAndResumed(threading.Thread):
+    """`python -m guitar_jax.run ...` killed with SIGKILL once its first checkpoint exists, then
+    `--resume RUN_DIR` in a second process; both in the background."""
+
+    def __init__(self, tmp: Path):
+        super().__init__(daemon=True)
+        self.tmp, self.env = tmp, _subprocess_env(tmp)
+        self.error = None
+
+    def _cmd(self, *args):
+        return [sys.executable, "-m", "guitar_jax.run", *args]
+
+    def run(self):
+        try:
+            self._run()
+        except BaseException as err:  # reported by the test that joins this thread
+            self.error = err
+
+    def _run(self):
+        out = self.tmp / "out"
+        log = open(self.tmp / "killed.log", "wb")
+        t0 = time.time()
+        proc = subprocess.Popen(self._cmd(*CLI, "--out", str(out)), env=self.env, stdout=log, stderr=subprocess.STDOUT)
+        try:
+            while not list(out.glob("*/checkpoints/step_000000001")):
+                if proc.poll() is not None:
+                    raise RuntimeError(f"the run ended (rc {proc.returncode}) before its first checkpoint; "
+                                       f"see {self.tmp / 'killed.log'}")
+                if time.time() - t0 > SUBPROCESS_TIMEOUT_S:
+                    raise TimeoutError("no first checkpoint in time")
+                time.sleep(0.05)
+            proc.send_signal(signal.SIGKILL)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait()
+            log.close()
+        self.kill_rc = proc.returncode
+        (self.run_dir,) = out.iterdir()
+        self.first_s = time.time() - t0
+        self.at_kill = {"checkpoints": checkpoints(self.run_dir), "rows": comparable(self.run_dir)}
+        t1 = time.time()
+        self.resumed = subprocess.run(self._cmd("--resume", str(self.run_dir), "--no-progress"), env=self.env,
+                                      capture_output=True, text=True, timeout=SUBPROCESS_TIMEOUT_S)
+        self.resume_s = time.time() - t1
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The reference: run.train of the CLI's config in a fresh run folder, in this process."""
+    cfg = small_config()
+    run_dir = tmp_path_factory.mktemp("uninterrupted")
+    (run_dir / "config.json").write_text(cfg.to_json())
+    summary = run_lib.train(cfg, run_dir, progress=False)
+    assert summary["finished"]
+    return cfg, run_dir
+
+
+@pytest.fixture(scope="module")
+def killed_run(uninterrupted, tmp_path_factory):
+    """Started once this process has compiled the run's programs (the subprocesses load them from
+    the shared XLA cache), running while the in-process tests run; join it before use."""
+    job = KilledAndResumed(tmp_path_factory.mktemp("killed"))
+    job.start()
+    yield job
+    job.join(timeout=SUBPROCESS_TIMEOUT_S)
+
+
+@pytest.fixture
+def in_process_main(monkeypatch):
+    """run.main without its switch of this session's XLA cache folder."""
+    monkeypatch.setattr(run_lib, "_enable_compile_cache", lambda: None)
+    return run_lib.main
+
+
+def killed_during_save(src: Path, dst: Path) -> Path:
+    """A copy of a finished run as a kill during the save of step 2 leaves it: step_000000001
+    complete, orbax's temporary folder of step 2 half-written, 2 metrics rows."""
+    shutil.copytree(src, dst)
+    for name in ("step_000000002", "step_000000003"):
+        shutil.rmtree(dst / "checkpoints" / name)
+    for name in ("summary.json", "curves.png"):
+        (dst / name).unlink(missing_ok=True)
+    tmp = dst / "checkpoints" / "step_000000002.orbax-checkpoint-tmp-123"
+    shutil.copytree(src / "checkpoints" / "step_000000002", tmp)
+    (tmp / "_METADATA").write_bytes(b"\x00junk, cut off by SIGKILL")
+    (tmp / "ocdbt.process_0").rename(tmp / "ocdbt.process_0.partial")
+    lines = (dst / "metrics.jsonl").read_text().splitlines()
+    (dst / "metrics.jsonl").write_text("".join(line + "\n" for line in lines[:2]))
+    return dst
+
+
+# ------------------------------------------------------------------------------------ determinism
+
+
+def test_same_seed_and_config_give_identical_metrics_in_process(uninterrupted, killed_run, tmp_path):
+    """Two run.train calls of one config in one process write identical metrics (bit for bit);
+    the fresh-process half of this claim is test_sigkill_then_resume_equals_uninterrupted."""
+    cfg, first = uninterrupted
+    second = tmp_path / "second"
+    second.mkdir()
+    (second / "config.json").write_text(cfg.to_json())
+    shutil.copy(first / "references.json", second)  # the reference returns are not under test here
+    run_lib.train(cfg, second, progress=False)
+    assert len(comparable(first)) == 3
+    assert comparable(second) == comparable(first)
+
+
+# ------------------------------------------------------------------------------------ kill during save
+
+
+def test_kill_during_checkpoint_save_is_ignored_on_resume(uninterrupted, tmp_path, in_process_main, capsys):
+    _, whole = uninterrupted
+    run_dir = killed_during_save(whole, tmp_path / "run")
+    assert checkpoint.latest(run_dir / "checkpoints").name == "step_000000001"  # the temporary folder is no step
+    assert in_process_main(["--resume", str(run_dir), "--no-progress"]) == 0, capsys.readouterr().err
+    assert comparable(run_dir) == comparable(whole)
+    # the leftover was removed by the next save; nothing half-written remains
+    assert checkpoints(run_dir) == ["step_000000001", "step_000000002", "step_000000003"]
+    assert json.loads((run_dir / "summary.json").read_text())["finished"]
+
+
+# ------------------------------------------------------------------------------------ numerical faults
+
+
+def test_check_finite_names_the_key_the_iteration_and_the_last_checkpoint(tmp_path):
+    params = {"w": np.ones((2, 3), np.float32)}
+    ok = {"disc/loss": np.zeros((4, 2), np.float32), "train/episode_return": np.full((4, 2), np.nan)}
+    run_lib.check_finite(ok, params, 8, tmp_path)  # NaN where no episode ended is allowed
+    bad = {"disc/loss": np.zeros((4, 2), np.float32), "train/policy_loss": np.zeros((4, 2), np.float32)}
+    bad["train/policy_loss"][2, 1] = np.nan  # iteration 2 (0-based) of this chunk, seed 1
+    bad["disc/loss"][3, 0] = np.inf  # later: the first non-finite quantity is named
+    with pytest.raises(run_lib.NonFiniteError) as err:
+        run_lib.check_finite(bad, params, 0, tmp_path / "checkpoints")
+    msg = str(err.value)
+    assert "train/policy_loss" in msg and "at outer iteration 3" in msg and "Last good checkpoint: none yet" in msg
+    saved = checkpoint.save(tmp_path / "checkpoints", 4, params)
+    with pytest.raises(run_lib.NonFiniteError, match="at outer iteration 11") as err:
+        run_lib.check_finite(bad, params, 8, tmp_path / "checkpoints")
+    assert str(saved) in str(err.value)
+    with pytest.raises(run_lib.NonFiniteError, match=r"parameter \['w'\].*in outer iterations 9-12"):
+        run_lib.check_finite(ok, {"w": np.array([1.0, np.inf])}, 8, tmp_path / "checkpoints")
+
+
+def test_diverging_run_stops_naming_the_iteration_and_keeps_its_checkpoint(uninterrupted, tmp_path, monkeypatch,
+                                                                           in_process_main, capsys):
+    """The discriminator's weights blow up (x1e30) before the second evaluation chunk: the real
+    program computes inf/NaN losses from them, and the run stops with the iteration and the last
+    good checkpoint, which restores."""
+    cfg, whole = uninterrupted
+    run_dir = killed_during_save(whole, tmp_path / "run")
+    real = run_lib._program
+
+    def diverging(c):
+        exp, algo, init, chunk, evaluator, per_eval = real(c)
+
+        def blown_up(states):
+            disc = states.disc.replace(params=jax.tree.map(lambda p: p * 1e30, states.disc.params))
+            return chunk(states.replace(disc=disc))
+
+        return exp, algo, init, blown_up, evaluator, per_eval
+
+    monkeypatch.setattr(run_lib, "_program", diverging)
+    assert in_process_main(["--resume", str(run_dir), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    step_1 = run_dir.resolve() / "checkpoints" / "step_000000001"
+    assert err.startswith("error: ") and "became non-finite (NaN or inf) at outer iteration 3" in err, err
+    assert f"Last good checkpoint: {step_1}" in err
+    assert len(rows(run_dir)) == 1  # the diverged chunk wrote no row ...
+    assert checkpoints(run_dir) == ["step_000000001", "step_000000002.orbax-checkpoint-tmp-123"]  # ... nor a step
+    _, algo, init, *_ = real(cfg)
+    template = init(jax.random.split(jax.random.key(0), cfg.seeds))
+    state = checkpoint.restore(step_1, template)
+    reference = checkpoint.restore(whole / "checkpoints" / "step_000000001", template)
+    for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(reference)):
+        a, b = (jax.random.key_data(x) if checkpoint._is_key(x) else x for x in (a, b))
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree.leaves(state.disc.params))
+
+
+# ------------------------------------------------------------------------------------ SIGKILL
+
+
+def test_sigkill_then_resume_equals_uninterrupted(killed_run, uninterrupted):
+    """The CLI killed by SIGKILL after its first checkpoint, then `--resume RUN_DIR`, writes the
+    metrics of the uninterrupted run, bit for bit; both CLI processes are fresh ones, so this also
+    shows that a fresh process computes what this one did (determinism across processes)."""
+    cfg, whole = uninterrupted
+    killed_run.join(timeout=SUBPROCESS_TIMEOUT_S)
+    assert not killed_run.is_alive(), "the subprocess runs took too long"
+    if killed_run.error is not None:
+        raise killed_run.error
+    assert killed_run.kill_rc == -signal.SIGKILL
+    at_kill = killed_run.at_kill
+    assert "step_000000001" in at_kill["checkpoints"] and "step_000000003" not in at_kill["checkpoints"]
+    assert 1 <= len(at_kill["rows"]) <= 2
+    assert at_kill["rows"] == comparable(whole)[:len(at_kill["rows"])]  # the killed process's own rows
+    resumed = killed_run.resumed
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    run_dir = killed_run.run_dir
+    assert json.loads((run_dir / "config.json").read_text()) == json.loads(cfg.to_json())
+    assert comparable(run_dir) == comparable(whole)
+    assert checkpoints(run_dir) == ["step_000000001", "step_000000002", "step_000000003"]
+    assert json.loads((run_dir / "summary.json").read_text())["finished"]
+    print(f"subprocess: first checkpoint after {killed_run.first_s:.0f} s, resume took {killed_run.resume_s:.0f} s")
