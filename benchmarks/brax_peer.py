@@ -5,9 +5,11 @@ to Brax unchanged; the same sizes where both have them), at the same env count a
 update-to-data ratio: SAC steps all N envs once and then takes N gradient steps (UTD 1, Brax's
 actor-step layout, `grad_updates_per_step = N`); PPO uses the same rollout and minibatch sizes
 (Brax batch_size = N * num_unrolls / num_minibatches). Throughput is steady-state: each side
-trains over two timed chunks and the first (which compiles) is dropped; Brax's figure is its
-own `training/sps` of its second epoch, ours the env steps of our second chunk over its time.
-Evaluations (one episode) run between chunks and are not timed.
+trains over `chunks` (4) equal timed chunks and reports the median of all but the first (which
+compiles); Brax's figures are its own `training/sps` per epoch, ours the env steps of a chunk
+over its time. The median also drops Brax PPO's second epoch, which compiles its training epoch
+a second time (its inputs' sharding changes after the first epoch under the
+device_put_replicated shim). Evaluations (one episode) run between chunks, untimed.
 
     python benchmarks/brax_peer.py [--algos sac ppo]
 """
@@ -24,8 +26,9 @@ except ImportError:  # run as a script
 @dataclasses.dataclass(frozen=True)
 class PeerSizes:
     sac_envs: int = 16
-    sac_chunk_calls: int = 16  # our timed chunk: this many actor steps of all envs
-    sac_learning_starts: int = 256
+    chunks: int = 4  # timed chunks (= evaluations after the first) of each trainer
+    sac_chunk_calls: int = 8  # one chunk: this many actor steps of all envs
+    sac_learning_starts: int = 64  # must fit in the first (untimed) chunk
     sac_buffer: int = 100_000
     ppo_envs: int = 64  # configs/presets/cpu.toml's PPO layout
     ppo_unroll: int = 10
@@ -37,14 +40,18 @@ class PeerSizes:
 
 
 def budget(s: PeerSizes) -> "vs_brax.Budget":
-    """A vs_brax.Budget with two timed chunks per trainer (num_evals = 2) and SAC at UTD 1."""
-    sac_steps = s.sac_learning_starts + 2 * s.sac_chunk_calls * s.sac_envs
+    """A vs_brax.Budget with `s.chunks` timed chunks per trainer (num_evals) and SAC at UTD 1."""
+    sac_steps = s.sac_learning_starts + s.chunks * s.sac_chunk_calls * s.sac_envs
     ppo_call = s.ppo_envs * s.ppo_unroll * s.ppo_unrolls
+    first_chunk = sac_steps // s.sac_envs // s.chunks * s.sac_envs
+    if s.sac_learning_starts > first_chunk:
+        raise ValueError(f"sac_learning_starts={s.sac_learning_starts} must fit in the first chunk ({first_chunk} env "
+                         "steps), or a timed chunk would skip gradient steps")
     return vs_brax.Budget(
-        ppo_steps=2 * s.ppo_chunk_calls * ppo_call, ppo_envs=s.ppo_envs, ppo_unroll=s.ppo_unroll,
+        ppo_steps=s.chunks * s.ppo_chunk_calls * ppo_call, ppo_envs=s.ppo_envs, ppo_unroll=s.ppo_unroll,
         ppo_unrolls=s.ppo_unrolls, ppo_minibatches=s.ppo_minibatches, ppo_epochs=s.ppo_epochs,
         sac_steps=sac_steps, sac_envs=s.sac_envs, sac_grad_steps=s.sac_envs, sac_batch=256,
-        sac_learning_starts=s.sac_learning_starts, sac_buffer=s.sac_buffer, num_evals=2,
+        sac_learning_starts=s.sac_learning_starts, sac_buffer=s.sac_buffer, num_evals=s.chunks,
         eval_episodes=s.eval_episodes,
     )
 

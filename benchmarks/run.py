@@ -55,10 +55,11 @@ class Profile:
     peer_algos: tuple = ("sac", "ppo")
 
 
+# --quick runs a subset of the full suite's rows at the same shapes (so one compile cache serves
+# both; a cold compile of a GUITAR loop config takes minutes on 2 cores) with fewer timing rounds.
 PROFILES = {
-    "full": Profile("full", peer={"sac_chunk_calls": 32, "ppo_chunk_calls": 4}),
-    "quick": Profile("quick", env_names=("ant",), env_steps=20, sac_grad_steps=16, update_rounds=3, ppo_envs=64,
-                     loop_sizes=(1, 16, 64), sb3_timed_steps=256),
+    "full": Profile("full"),
+    "quick": Profile("quick", env_names=("ant",), update_rounds=2, loop_sizes=(1, 16, 64), sb3_timed_steps=256),
     "gpu": Profile("gpu", env_batch=4096, native_threads=os.cpu_count() or 2, ppo_envs=4096,
                    loop_sizes=(256, 1024, 4096, 16384), compare_envs=4096, sb3_timed_steps=1024,
                    peer={"sac_envs": 4096, "sac_chunk_calls": 8, "sac_learning_starts": 8192, "sac_buffer": 1_000_000,
@@ -68,14 +69,13 @@ PROFILES = {
 
 
 def smoke(p: Profile) -> Profile:
-    """Tiny sizes for every row of profile `p`: the same code path in minutes (numbers mean nothing)."""
+    """Profile `p`'s code path at the quick profile's shapes (so a warm compile cache from a
+    --quick run serves it) with one timing round each: checks e.g. the GPU path on a CPU in
+    minutes. Its numbers mean little."""
+    q = PROFILES["quick"]
     return dataclasses.replace(
-        p, name=p.name + "-smoke", env_names=("ant",), env_batch=8, env_steps=4, native_threads=2, sac_grad_steps=4,
-        update_rounds=1, ppo_envs=8, ppo={"unroll_length": 4, "num_unrolls": 2, "num_minibatches": 4,
-                                          "num_updates_per_batch": 2},
-        loop_sizes=(4, 8), loop_repeats=1, compare_envs=4, sb3_timed_steps=64, sb3_learning_starts=256,
-        peer={"sac_envs": 4, "sac_chunk_calls": 2, "sac_learning_starts": 64, "sac_buffer": 4096, "ppo_envs": 8,
-              "ppo_unroll": 4, "ppo_unrolls": 2, "ppo_minibatches": 4, "ppo_epochs": 2, "ppo_chunk_calls": 1})
+        q, name=p.name + "-smoke", native_threads=p.native_threads, update_rounds=1, loop_sizes=(q.compare_envs,),
+        loop_repeats=1, sb3_timed_steps=64, sb3_learning_starts=256)
 
 
 def _fmt(x, unit=""):
