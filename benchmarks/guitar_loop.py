@@ -113,10 +113,11 @@ def project(num_envs: int, per_call_s: float, overhead_s: float, disc_every: int
 
 
 def measure(env_name: str, sizes, anchor: int | None = None, repeats: int = 2, anchor_calls=(1, 3),
-            overhead: float | None = None) -> dict:
+            overhead: float | None = None, keep: dict | None = None) -> dict:
     """Loop cost for every N in `sizes`; two budgets (`anchor_calls`) at `anchor` (default: 16
     if present, else the first size) separate the solver call from the per-iteration overhead,
-    unless `overhead` (seconds per iteration, measured earlier on this env) is given."""
+    unless `overhead` (seconds per iteration, measured earlier on this env) is given. With a
+    dict `keep`, the anchor's two compiled budgets stay in keep["builds"] for `retime`."""
     env = gj.make_env(env_name)
     expert, resets = synthetic_expert(env), reset_buffer(env)
     sizes = list(sizes)
@@ -135,6 +136,8 @@ def measure(env_name: str, sizes, anchor: int | None = None, repeats: int = 2, a
             per_call_s = max((hi["iteration_s"] - lo["iteration_s"]) / (hi["calls"] - lo["calls"]), 1e-9)
             overhead = max(lo["iteration_s"] - lo["calls"] * per_call_s, 0.0)
             timed = [lo, hi]
+            if keep is not None:
+                keep["builds"] = [lo, hi]
         else:
             # Two calls where a call is short, so an error in the overhead weighs half as much.
             one = build(env, env_name, n, 2 if grad_steps <= GRAD_STEPS_PER_CALL else 1, expert, resets)
@@ -157,6 +160,21 @@ def measure(env_name: str, sizes, anchor: int | None = None, repeats: int = 2, a
               f"steps), overhead {overhead:.3f} s/iteration -> {rows[n]['paper']['env_steps_per_s']:.1f} env steps/s "
               f"at disc_every {rows[n]['paper']['disc_every']}", flush=True)
     return {"env": env_name, "anchor": anchor, "rows": [rows[n] for n in sizes]}
+
+
+def retime(builds: list[dict], num_envs: int, repeats: int = 1) -> dict:
+    """The anchor's two budgets timed again now (alternating, best of `repeats` new rounds): the
+    loop's figure next to a reference measured just before, under the same machine load."""
+    lo, hi = builds
+    start = [len(b["times_s"]) for b in builds]
+    for _ in range(repeats):
+        for b in builds:
+            run_once(b)
+    t_lo, t_hi = (min(b["times_s"][i:]) for b, i in zip(builds, start))
+    per_call_s = max((t_hi - t_lo) / (hi["calls"] - lo["calls"]), 1e-9)
+    overhead = max(t_lo - lo["calls"] * per_call_s, 0.0)
+    return {"num_envs": num_envs, "solver_call_s": per_call_s, "overhead_s_per_iteration": overhead,
+            "iteration_s": [t_lo, t_hi], "paper": project(num_envs, per_call_s, overhead)}
 
 
 def main(argv=None):

@@ -214,13 +214,27 @@ def loop_results(p: Profile, ctx: dict, env_name: str, sizes) -> dict:
     if missing:
         if (env_name, p.compare_envs) not in cache and p.compare_envs not in missing:
             missing = [p.compare_envs] + missing
+        keep = ctx.setdefault("builds", {}).setdefault(env_name, {})
         res = guitar_loop.measure(env_name, missing, anchor=p.compare_envs if p.compare_envs in missing else None,
-                                  repeats=p.loop_repeats,
+                                  repeats=p.loop_repeats, keep=keep,
                                   overhead=None if p.compare_envs in missing else
                                   cache[(env_name, p.compare_envs)]["overhead_s_per_iteration"])
         for r in res["rows"]:
             cache[(env_name, r["num_envs"])] = r
     return {n: cache[(env_name, n)] for n in sizes}
+
+
+def loop_now(p: Profile, ctx: dict, env_name: str) -> dict:
+    """The GUITAR loop at compare_envs, timed again right now (after a reference row), with the
+    compiled budgets kept from its first measurement; that first measurement if none are kept."""
+    from benchmarks import guitar_loop
+
+    first = loop_results(p, ctx, env_name, [p.compare_envs])[p.compare_envs]
+    builds = ctx.get("builds", {}).get(env_name, {}).get("builds")
+    if not builds:
+        return {"first": first, "now": None, "env_steps_per_s": first["paper"]["env_steps_per_s"]}
+    now = guitar_loop.retime(builds, p.compare_envs, repeats=max(1, p.loop_repeats - 1))
+    return {"first": first, "now": now, "env_steps_per_s": now["paper"]["env_steps_per_s"]}
 
 
 def row_loop(p: Profile, ctx: dict) -> tuple[dict, list]:
@@ -253,10 +267,12 @@ def row_sb3(p: Profile, ctx: dict) -> tuple[dict, list]:
         gym_id = sb3_ref.GYM_IDS[name]
         print(f"[4] SB3 SAC on {gym_id}", flush=True)
         ref = sb3_ref.measure(gym_id, p.sb3_timed_steps, learning_starts=p.sb3_learning_starts)
-        ours = loop_results(p, ctx, name, [n])[n]
-        ours_sps = ours["paper"]["env_steps_per_s"]
+        ours = loop_now(p, ctx, name)
+        ours_sps = ours["env_steps_per_s"]
         ratio = ours_sps / ref["env_steps_per_s"]
         out[name] = {"sb3": ref, "guitar_loop": ours}
+        if name != "ant":  # row 5 retimes ant only; a humanoid state holds a 2 GB replay buffer
+            ctx.get("builds", {}).pop(name, None)
         table.append(table_row(
             f"4 GUITAR loop ({name}, N={n}) vs SB3 SAC ({gym_id}, {ref['num_envs']} envs), UTD 1",
             f"{_fmt(ours_sps)} env steps/s", f"{_fmt(ref['env_steps_per_s'])} env steps/s (SB3, torch "
@@ -271,7 +287,12 @@ def row_brax(p: Profile, ctx: dict) -> tuple[dict, list]:
 
     sizes = brax_peer.PeerSizes(**p.peer)
     print(f"[5] Brax peer: {sizes}", flush=True)
-    res = brax_peer.measure("ant", sizes, p.peer_algos)
+    res = {}
+    if "sac" in p.peer_algos:
+        res.update(brax_peer.measure("ant", sizes, ("sac",)))
+        res["guitar_loop"] = loop_now(p, ctx, "ant")  # right after Brax SAC, under the same load
+    if "ppo" in p.peer_algos:
+        res.update({k: v for k, v in brax_peer.measure("ant", sizes, ("ppo",)).items() if k == "ppo"})
     table = []
     cmd = "python benchmarks/brax_peer.py"
     if "sac" in res:
@@ -279,12 +300,10 @@ def row_brax(p: Profile, ctx: dict) -> tuple[dict, list]:
         o, b = r["ours"]["steady_env_steps_per_s"], r["brax"]["steady_env_steps_per_s"]
         table.append(table_row(f"5 plain SAC: ours vs Brax sac.train (ant, N={r['num_envs']}, UTD {r['utd']:g})",
                                f"{_fmt(o)} env steps/s", f"{_fmt(b)} env steps/s (Brax)", o / b, "—", cmd))
-        loop = loop_results(p, ctx, "ant", [p.compare_envs])[p.compare_envs]
-        ls = loop["paper"]["env_steps_per_s"]
+        ls = res["guitar_loop"]["env_steps_per_s"]
         table.append(table_row(f"5 GUITAR loop (ant, N={p.compare_envs}) vs Brax SAC plain RL (N={r['num_envs']}), UTD 1",
                                f"{_fmt(ls)} env steps/s", f"{_fmt(b)} env steps/s (Brax)", ls / b, ">= 1x", cmd,
                                ls / b >= 1))
-        res["guitar_loop"] = loop
     if "ppo" in res:
         r = res["ppo"]
         o, b = r["ours"]["steady_env_steps_per_s"], r["brax"]["steady_env_steps_per_s"]
@@ -349,6 +368,23 @@ def main(argv=None):
           f"devices {[d.device_kind for d in jax.devices()]}", flush=True)
     ctx, results, table, errors = {}, {}, [], {}
     t_start, load_start = time.perf_counter(), os.getloadavg()[0]
+    suffix = "" if profile.name == "full" else f"-{profile.name}"
+    if args.only:
+        suffix += "-only-" + "-".join(args.rows)
+
+    def write(done: bool):
+        """The JSON so far (rewritten after every row, so a run cut short keeps its finished rows)."""
+        md = markdown(table)
+        payload = {"command": command, "profile": dataclasses.asdict(profile), "rows_run": args.rows,
+                   "complete": done, "wall_s": time.perf_counter() - t_start, "load_avg_1m_start": load_start,
+                   "load_avg_1m_end": os.getloadavg()[0], "cpu_count": os.cpu_count(),
+                   "python": sys.version.split()[0], "table": table, "markdown": md, "errors": errors,
+                   "results": _jsonable(results)}
+        path = write_result("suite", payload)
+        final = path.with_name(f"{machine()}-{datetime.date.today().isoformat()}{suffix}.json")
+        path.replace(final)
+        return final
+
     for key in args.rows:
         t0 = time.perf_counter()
         try:
@@ -362,20 +398,11 @@ def main(argv=None):
         results[f"{key}-{ROW_NAMES[key]}"] = raw
         table += rows
         print(markdown(rows), flush=True)
-    md = markdown(table)
-    print("\n" + md)
-    payload = {"command": command, "profile": dataclasses.asdict(profile), "rows_run": args.rows,
-               "wall_s": time.perf_counter() - t_start, "load_avg_1m_start": load_start,
-               "load_avg_1m_end": os.getloadavg()[0], "cpu_count": os.cpu_count(), "python": sys.version.split()[0],
-               "table": table, "markdown": md, "errors": errors, "results": _jsonable(results)}
+        if not args.no_write:
+            write(done=False)
+    print("\n" + markdown(table))
     if not args.no_write:
-        suffix = "" if profile.name == "full" else f"-{profile.name}"
-        if args.only:
-            suffix += "-only-" + "-".join(args.rows)
-        path = write_result("suite", payload)
-        final = path.with_name(f"{machine()}-{datetime.date.today().isoformat()}{suffix}.json")
-        path.replace(final)
-        print(f"wrote {final}")
+        print(f"wrote {write(done=True)}")
     return 1 if errors else 0
 
 
