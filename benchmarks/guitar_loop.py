@@ -84,10 +84,11 @@ def run_once(b: dict) -> float:
 
 
 def time_alternating(builds: list[dict], repeats: int) -> None:
-    """One warm-up run of each, then `repeats` rounds in alternation; best of the rounds counts.
+    """One warm-up run of each, then `repeats` rounds in alternation; the median round counts.
 
     Alternation means a burst of load on the shared machine hits every budget alike, so their
-    difference (the solver call) stays meaningful.
+    difference (the solver call) stays meaningful; the median (as Brax's and our trainers' steady
+    figures in brax_peer.py) keeps one lucky or unlucky round from setting it.
     """
     for b in builds:
         run_once(b)
@@ -95,7 +96,7 @@ def time_alternating(builds: list[dict], repeats: int) -> None:
         for b in builds:
             run_once(b)
     for b in builds:
-        b["iteration_s"] = min(b["times_s"][1:])
+        b["iteration_s"] = float(np.median(b["times_s"][1:]))
 
 
 def summary(b: dict) -> dict:
@@ -132,7 +133,7 @@ def measure(env_name: str, sizes, anchor: int | None = None, repeats: int = 2, a
         per_call = train_freq * n
         if n == anchor:
             lo, hi = (build(env, env_name, n, k, expert, resets) for k in anchor_calls)
-            time_alternating([lo, hi], repeats)
+            time_alternating([lo, hi], max(5, repeats))  # a call costs about the overhead: more rounds
             per_call_s = max((hi["iteration_s"] - lo["iteration_s"]) / (hi["calls"] - lo["calls"]), 1e-9)
             overhead = max(lo["iteration_s"] - lo["calls"] * per_call_s, 0.0)
             timed = [lo, hi]
@@ -162,15 +163,15 @@ def measure(env_name: str, sizes, anchor: int | None = None, repeats: int = 2, a
     return {"env": env_name, "anchor": anchor, "rows": [rows[n] for n in sizes]}
 
 
-def retime(builds: list[dict], num_envs: int, repeats: int = 1) -> dict:
-    """The anchor's two budgets timed again now (alternating, best of `repeats` new rounds): the
-    loop's figure next to a reference measured just before, under the same machine load."""
+def retime(builds: list[dict], num_envs: int, repeats: int = 5) -> dict:
+    """The anchor's two budgets timed again now (alternating, median of `repeats` new rounds):
+    the loop's figure next to a reference measured just before, under the same machine load."""
     lo, hi = builds
     start = [len(b["times_s"]) for b in builds]
     for _ in range(repeats):
         for b in builds:
             run_once(b)
-    t_lo, t_hi = (min(b["times_s"][i:]) for b, i in zip(builds, start))
+    t_lo, t_hi = (float(np.median(b["times_s"][i:])) for b, i in zip(builds, start))
     per_call_s = max((t_hi - t_lo) / (hi["calls"] - lo["calls"]), 1e-9)
     overhead = max(t_lo - lo["calls"] * per_call_s, 0.0)
     return {"num_envs": num_envs, "solver_call_s": per_call_s, "overhead_s_per_iteration": overhead,

@@ -233,7 +233,7 @@ def loop_now(p: Profile, ctx: dict, env_name: str) -> dict:
     builds = ctx.get("builds", {}).get(env_name, {}).get("builds")
     if not builds:
         return {"first": first, "now": None, "env_steps_per_s": first["paper"]["env_steps_per_s"]}
-    now = guitar_loop.retime(builds, p.compare_envs, repeats=max(1, p.loop_repeats - 1))
+    now = guitar_loop.retime(builds, p.compare_envs, repeats=max(5, p.loop_repeats))
     return {"first": first, "now": now, "env_steps_per_s": now["paper"]["env_steps_per_s"]}
 
 
