@@ -2,20 +2,32 @@
 
 A state is stored as its flat list of leaves (PRNG keys as their raw data); zero-size leaves
 (MJX keeps some, e.g. `act` of models without actuator state) are skipped, since orbax refuses
-them, and come back from the template. Orbax writes into a temporary folder and renames it when
-complete, so a process killed mid-save leaves no `step_*` folder that `latest` would pick (only a
-`step_*.orbax-checkpoint-tmp*` folder, which the next `save` removes).
+them, and come back from the template. Leaves of up to 1 MiB are packed, as raw bytes, into one
+uint8 array (`packed`), larger ones (replay buffers) are stored as arrays of their own, and a JSON
+`layout` (stored as a uint8 array too) gives every leaf's dtype, shape and place. Packing keeps the
+number of arrays per save small: tensorstore (0.1.84, 0.1.86 and 0.1.87 checked) leaks about 250
+bytes of Python objects in every `KvStore.Spec.to_json()`, which orbax 0.12.13 calls once per array
+saved (twice per array restored), so saving ~200 leaves one by one grew a process by ~0.1 MiB per
+save, with a new or a shared checkpointer alike. Checkpoints
+written one array per leaf (before packing) still restore.
+
+Orbax writes into a temporary folder and renames it when complete, so a process killed mid-save
+leaves no `step_*` folder that `latest` would pick (only a `step_*.orbax-checkpoint-tmp*` folder,
+which the next `save` removes).
 """
 
+import json
 import shutil
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import orbax.checkpoint as ocp
 
 _PREFIX = "step_"
 _TMP = ".orbax-checkpoint-tmp"  # orbax's suffix of a save in progress
+_PACK_MAX_BYTES = 1 << 20  # leaves up to this size go into the one `packed` array
 
 
 class CheckpointError(RuntimeError):
@@ -30,8 +42,58 @@ def _raw(x):
     return jax.random.key_data(x) if _is_key(x) else x
 
 
-def _stored(leaves) -> dict:
-    return {f"{i:05d}": np.asarray(_raw(x)) for i, x in enumerate(leaves) if np.size(_raw(x)) > 0}
+def _name(i: int) -> str:
+    return f"{i:05d}"
+
+
+def _shapes(leaves) -> dict:
+    """{leaf name: (shape, dtype)} of the leaves that are stored (the non-empty ones)."""
+    out = {}
+    for i, x in enumerate(leaves):
+        r = _raw(x)
+        if np.size(r) > 0:
+            out[_name(i)] = (tuple(np.shape(r)), np.dtype(r.dtype) if hasattr(r, "dtype") else np.asarray(r).dtype)
+    return out
+
+
+def _pack(leaves) -> dict:
+    """What orbax writes for `leaves`: {"layout": JSON as uint8, "packed": uint8, "<leaf>": big leaves}."""
+    layout, chunks, stored, offset = {}, [], {}, 0
+    for i, x in enumerate(leaves):
+        a = np.asarray(_raw(x))
+        if a.size == 0:
+            continue
+        if a.nbytes > _PACK_MAX_BYTES:
+            stored[_name(i)] = a
+            layout[_name(i)] = [a.dtype.name, list(a.shape), None]
+        else:
+            layout[_name(i)] = [a.dtype.name, list(a.shape), offset]
+            chunks.append(np.ascontiguousarray(a).reshape(-1).view(np.uint8))
+            offset += a.nbytes
+    if chunks:
+        stored["packed"] = np.concatenate(chunks)
+    stored["layout"] = np.frombuffer(json.dumps({"format": 2, "leaves": layout}).encode(), np.uint8).copy()
+    return stored
+
+
+def _unpack(raw: dict) -> dict:
+    """{leaf name: array} from what orbax restored (either format). Raises ValueError if inconsistent."""
+    if "layout" not in raw:  # one array per leaf (checkpoints written before packing)
+        return raw
+    layout = json.loads(raw["layout"].tobytes().decode())["leaves"]
+    packed = raw.get("packed", np.zeros(0, np.uint8))
+    out = {}
+    for name, (dtype, shape, offset) in layout.items():
+        if offset is None:
+            out[name] = raw[name]
+            continue
+        a = np.empty(shape, jnp.dtype(dtype))
+        if offset + a.nbytes > packed.size:
+            raise ValueError(f"leaf {name} lies at bytes {offset}-{offset + a.nbytes} of a packed array of "
+                             f"{packed.size} bytes")
+        a.reshape(-1).view(np.uint8)[:] = packed[offset:offset + a.nbytes]
+        out[name] = a
+    return out
 
 
 def save(directory: Path, step: int, state) -> Path:
@@ -45,8 +107,9 @@ def save(directory: Path, step: int, state) -> Path:
     for stale in path.parent.glob(f"{_PREFIX}*{_TMP}*"):
         shutil.rmtree(stale, ignore_errors=True)
     try:
+        stored = _pack(jax.tree.leaves(jax.device_get(state)))
         with ocp.StandardCheckpointer() as ckptr:
-            ckptr.save(path, _stored(jax.tree.leaves(jax.device_get(state))))
+            ckptr.save(path, stored)
             ckptr.wait_until_finished()
     except Exception as err:
         for tmp in path.parent.glob(f"{path.name}{_TMP}*"):
@@ -77,19 +140,19 @@ def restore(path: Path, template):
     """
     with_paths, treedef = jax.tree_util.tree_flatten_with_path(template)
     leaves = [x for _, x in with_paths]
-    want = _stored(leaves)
+    want = _shapes(leaves)
     try:
         with ocp.StandardCheckpointer() as ckptr:
             raw = ckptr.restore(Path(path).resolve())
-        raw = {k: np.asarray(v) for k, v in raw.items()}
+        raw = _unpack({k: np.asarray(v) for k, v in raw.items()})
     except Exception as err:  # orbax raises several types for missing, truncated or corrupt files
         raise CheckpointError(
             f"checkpoint {path} cannot be restored into this run's state ({type(err).__name__}: {err}); "
             f"delete that folder to resume from the one before it, or start a new run") from err
-    names = {f"{i:05d}": jax.tree_util.keystr(p) for i, (p, _) in enumerate(with_paths)}
+    names = {_name(i): jax.tree_util.keystr(p) for i, (p, _) in enumerate(with_paths)}
     problems = [f"{len(raw)} stored arrays there, {len(want)} here"] if set(raw) != set(want) else []
-    problems += [f"{names[k]} is {raw[k].dtype}{list(raw[k].shape)} there, {v.dtype}{list(v.shape)} here"
-                 for k, v in want.items() if k in raw and (raw[k].shape, raw[k].dtype) != (v.shape, v.dtype)]
+    problems += [f"{names[k]} is {raw[k].dtype}{list(raw[k].shape)} there, {dtype}{list(shape)} here"
+                 for k, (shape, dtype) in want.items() if k in raw and (raw[k].shape, raw[k].dtype) != (shape, dtype)]
     if problems:
         shown = "; ".join(problems[:3]) + (f"; and {len(problems) - 3} more" if len(problems) > 3 else "")
         raise CheckpointError(
@@ -97,7 +160,7 @@ def restore(path: Path, template):
             f"another config or version; resume it with the config.json it was made with, or start a new run")
     out = []
     for i, x in enumerate(leaves):
-        r = raw.get(f"{i:05d}")
+        r = raw.get(_name(i))
         if r is None:
             out.append(x)
         elif _is_key(x):
