@@ -76,8 +76,12 @@ class Config:
         if self.reset in ("offline", "mix") or self.algo == "bc_mix":
             if not self.offline_data:
                 raise ConfigError(f"reset '{self.reset}' / algo '{self.algo}' needs offline_data; set --set offline_data=...")
-        self.sac.validate()
-        self.ppo.validate()
+        for name in ("sac", "ppo"):
+            section = getattr(self, name)
+            try:
+                section.validate()
+            except ValueError as err:  # "PPOConfig.x must ..." -> "ppo.x must ...", the key as --set spells it
+                raise ConfigError(str(err).replace(f"{type(section).__name__}.", f"{name}.", 1)) from None
         return self
 
     def to_dict(self) -> dict:
@@ -140,40 +144,49 @@ def _coerce(key: str, template: Any, value: Any, hint: Any) -> Any:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{key} must be a number, got {value!r}")
         return float(value)
+    if isinstance(template, tuple) and isinstance(value, (int, float)) and not isinstance(value, bool):
+        # e.g. disc.hidden=64: one layer of 64, or as many 64s as the default has layers? Ask for the list.
+        if key.rpartition(".")[2].endswith("hidden"):
+            if not isinstance(value, int):
+                raise ConfigError(f"{key} is a list of hidden-layer widths (positive integers), got {value}")
+            raise ConfigError(f"{key} is a list of hidden-layer widths, got the single number {value}; write "
+                              f"{key}=[{value},{value}] for two hidden layers of {value}, or {key}=[{value}] for one")
+        raise ConfigError(f"{key} is a list, got the single number {value}; write {key}=[{value}] for a list of one")
     if isinstance(value, list):
         return tuple(value)
     return value
 
 
-def apply_overrides(cfg, overrides: dict[str, Any], source: str = "--set"):
-    """A copy of cfg with dotted-key overrides applied; unknown keys list the valid ones."""
+def apply_overrides(cfg, overrides: dict[str, Any], source: str = "--set", prefix: str = ""):
+    """A copy of cfg with dotted-key overrides applied; unknown keys list the valid ones.
+
+    `prefix` is the dotted path of `cfg` inside the run's Config ("disc." for its discriminator
+    section), so that every message names the key as `--set` spells it."""
     nested: dict[str, dict] = {}
     changes = {}
     fields = {f.name: f for f in dataclasses.fields(cfg)}
     for key, value in overrides.items():
         head, _, rest = key.partition(".")
         if head not in fields:
-            raise ConfigError(f"{source}: unknown key '{key}'; valid keys: {', '.join(valid_keys())}")
+            raise ConfigError(f"{source}: unknown key '{prefix}{key}'; valid keys: {', '.join(valid_keys())}")
         current = getattr(cfg, head)
         if rest:
             if not dataclasses.is_dataclass(current):
-                raise ConfigError(f"{source}: '{head}' has no sub-keys (got '{key}')")
+                raise ConfigError(f"{source}: '{prefix}{head}' has no sub-keys (got '{prefix}{key}')")
             nested.setdefault(head, {})[rest] = value
         elif dataclasses.is_dataclass(current):
             if not isinstance(value, dict):
-                raise ConfigError(f"{source}: '{key}' is a section; set its keys, e.g. {key}.{dataclasses.fields(current)[0].name}=...")
+                raise ConfigError(f"{source}: '{prefix}{key}' is a section; set its keys, e.g. "
+                                  f"{prefix}{key}.{dataclasses.fields(current)[0].name}=...")
             nested.setdefault(head, {}).update(value)
         else:
-            changes[head] = _coerce(key, current, value, fields[head].type)
+            changes[head] = _coerce(prefix + key, current, value, fields[head].type)
     for head, sub in nested.items():
-        try:
-            changes[head] = apply_overrides(getattr(cfg, head), sub, source)
-        except ConfigError as err:
-            raise ConfigError(str(err).replace("unknown key '", f"unknown key '{head}.", 1)) from None
+        changes[head] = apply_overrides(getattr(cfg, head), sub, source, prefix=f"{prefix}{head}.")
     try:
         return dataclasses.replace(cfg, **changes)
-    except ValueError as err:  # a sub-config's own validation
-        raise ConfigError(f"{source}: {err}") from None
+    except ValueError as err:  # a section's own validation (its __post_init__), naming its field
+        raise ConfigError(f"{source}: {prefix}{err}") from None
 
 
 def _flatten(table: dict, prefix: str = "") -> dict[str, Any]:

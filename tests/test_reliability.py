@@ -86,11 +86,45 @@ def test_alpha_outside_unit_interval_is_refused(cli):
 def test_non_positive_sizes_are_refused(cli):
     for key, value, expect in (("num_envs", "0", "num_envs must be > 0, got 0"),
                                ("eval_episodes", "-3", "eval_episodes must be > 0, got -3"),
-                               ("disc.batch_size", "0", "batch_size must be a positive int, got 0"),
-                               ("ppo.num_minibatches", "0", "PPOConfig.num_minibatches must be > 0"),
-                               ("bc.steps", "-1", "steps must be a positive int, got -1")):
+                               ("disc.batch_size", "0", "disc.batch_size must be a positive int, got 0"),
+                               ("ppo.num_minibatches", "0", "ppo.num_minibatches must be > 0"),
+                               ("bc.steps", "-1", "bc.steps must be a positive int, got -1")):
         refused(cli, *BASE, "--set", f"{key}={value}", expect=expect)
     refused(cli, *BASE, "--steps", "0", expect="total_env_steps must be > 0")
+
+
+def test_errors_of_section_values_name_the_section(cli):
+    """disc.* and bc.* are checked by their sections' own dataclasses, which know no section
+    name; the message names the key as it was given."""
+    for key, value, expect in (("disc.batch_size", "0", "error: --set: disc.batch_size must be a positive int, got 0"),
+                               ("disc.gp_coef", "-1", "disc.gp_coef must be >= 0, got -1.0"),
+                               ("disc.optimizer", "adam", "disc.optimizer must be one of"),
+                               ("disc.batch_size", "abc", "disc.batch_size must be an integer, got 'abc'"),
+                               ("bc.steps", "-1", "error: --set: bc.steps must be a positive int, got -1"),
+                               ("bc.action_eps", "2", "bc.action_eps must be in (0, 1), got 2.0"),
+                               ("ppo.gamma", "0", "ppo.gamma must be in (0, 1], got 0.0"),
+                               ("sac.tau", "2", "sac.tau must be in (0, 1], got 2.0")):
+        err = refused(cli, *BASE, "--set", f"{key}={value}", expect=expect)
+        assert "PPOConfig" not in err and "SACConfig" not in err
+
+
+def test_single_number_for_hidden_widths_shows_the_list_syntax(cli):
+    """disc.hidden=64 could mean one layer of 64 or the default two: refused, with both spellings."""
+    refused(cli, *BASE, "--set", "disc.hidden=64",
+            expect="disc.hidden is a list of hidden-layer widths, got the single number 64; write "
+                   "disc.hidden=[64,64] for two hidden layers of 64, or disc.hidden=[64] for one")
+    refused(cli, *BASE, "--set", "ppo.policy_hidden=32", expect="ppo.policy_hidden=[32,32] for two hidden layers")
+    refused(cli, *BASE, "--set", "bc.hidden=2.5", expect="bc.hidden is a list of hidden-layer widths (positive integers), got 2.5")
+    for given, hidden in (("[64]", (64,)), ("64,64", (64, 64)), ("[64,32]", (64, 32))):
+        assert load_config("mm", "pointmass", "cpu", {"disc.hidden": given}).disc.hidden == hidden
+
+
+def test_learning_rates_must_be_positive_and_finite(cli):
+    for key in ("ppo.learning_rate", "sac.learning_rate", "disc.lr", "bc.lr"):
+        for value in ("0", "-1", "NaN", "Infinity"):
+            refused(cli, *BASE, "--set", f"{key}={value}", expect=f"{key} must be > 0 and finite, got ")
+    refused(cli, *BASE, "--set", "ppo.learning_rate=-1", expect="error: ppo.learning_rate must be > 0 and finite, got -1.0")
+    assert load_config("mm", "pointmass", "cpu", {"disc.lr": "1e30"}).disc.lr == 1e30  # finite: may diverge, is allowed
 
 
 def test_value_of_the_wrong_type_is_refused(cli):

@@ -15,6 +15,7 @@ given minibatch) and `step` (a `lax.scan` of minibatch steps).
 """
 
 import dataclasses
+import math
 from typing import Any
 
 import chex
@@ -69,8 +70,8 @@ class BCConfig:
             value = getattr(self, name)
             if not (isinstance(value, int) and value > 0):
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
-        if not self.lr > 0:
-            raise ValueError(f"lr must be > 0, got {self.lr}")
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise ValueError(f"lr must be > 0 and finite, got {self.lr!r}")
         if not 0 < self.action_eps < 1:
             raise ValueError(f"action_eps must be in (0, 1), got {self.action_eps}")
         if not self.obs_std_floor >= 0:

@@ -24,6 +24,7 @@ order the normaliser moves between acting and the first minibatch, so that ratio
 """
 
 import dataclasses
+import math
 from typing import Any, Callable, NamedTuple
 
 import chex
@@ -75,6 +76,8 @@ class PPOConfig:
             raise ValueError(f"PPOConfig.gae_lambda must be in [0, 1], got {self.gae_lambda}")
         if self.clip_epsilon <= 0:
             raise ValueError(f"PPOConfig.clip_epsilon must be > 0, got {self.clip_epsilon}")
+        if not (self.learning_rate > 0 and math.isfinite(self.learning_rate)):
+            raise ValueError(f"PPOConfig.learning_rate must be > 0 and finite, got {self.learning_rate}")
         if self.lr_schedule not in ("linear", "constant"):
             raise ValueError(f"PPOConfig.lr_schedule must be 'linear' or 'constant', got {self.lr_schedule!r}")
 

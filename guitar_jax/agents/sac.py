@@ -25,6 +25,7 @@ gSDE (paper Table 1) is not implemented: exploration is the shared tanh-Gaussian
 """
 
 import dataclasses
+import math
 from typing import Any, Callable, NamedTuple
 
 import chex
@@ -76,6 +77,8 @@ class SACConfig:
             raise ValueError(f"SACConfig.gamma must be in (0, 1], got {self.gamma}")
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"SACConfig.tau must be in (0, 1], got {self.tau}")
+        if not (self.learning_rate > 0 and math.isfinite(self.learning_rate)):
+            raise ValueError(f"SACConfig.learning_rate must be > 0 and finite, got {self.learning_rate}")
         if self.lr_schedule not in ("linear", "constant"):
             raise ValueError(f"SACConfig.lr_schedule must be 'linear' or 'constant', got {self.lr_schedule!r}")
         if self.learning_starts < 0:

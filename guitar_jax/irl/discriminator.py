@@ -34,6 +34,7 @@ We default to "oadam" because it is the method the paper describes and the one w
 """
 
 import dataclasses
+import math
 from typing import Any, Mapping
 
 import chex
@@ -89,8 +90,8 @@ class DiscriminatorConfig:
         object.__setattr__(self, "hidden", hidden)
         if any(h <= 0 for h in hidden):
             raise ValueError(f"hidden must hold positive widths, got {hidden}")
-        if not self.lr > 0:
-            raise ValueError(f"lr must be > 0, got {self.lr}")
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise ValueError(f"lr must be > 0 and finite, got {self.lr!r}")
         if not 0.0 <= self.lr_final_fraction <= 1.0:
             raise ValueError(f"lr_final_fraction must be in [0, 1], got {self.lr_final_fraction}")
         if not self.gp_coef >= 0:
