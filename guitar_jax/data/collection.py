@@ -105,13 +105,19 @@ def load_named_policy(name_or_path: str | Path) -> NamedPolicy:
     if not (path.is_file() or path.suffix == ".msgpack" or "/" in text):
         path = EXPERTS_DIR / f"{text}.msgpack"
     if not path.is_file():
+        from guitar_jax.experts.recipes import RECIPES  # lazy: recipes import the agents
+
         shipped = shipped_policies()
-        raise FileNotFoundError(
-            f"policy '{text}' not found (looked for {path}). Shipped experts: "
-            f"{', '.join(shipped) if shipped else 'none yet'}; or use 'random' or a path to a .msgpack "
-            "policy file. Train an expert with the expert-training job in guitar_jax/experts and save it "
-            f"with guitar_jax.agents.policy.save_policy to {EXPERTS_DIR}/<name>.msgpack."
-        )
+        listed = f"Shipped experts: {', '.join(shipped) if shipped else 'none yet'}"
+        if text in RECIPES:
+            fix = (f"{listed}. It has a recipe: train it with `python -m guitar_jax.experts.train {text}` "
+                   f"(PPO, {RECIPES[text].env_steps:,} env steps: minutes on a GPU, many hours on a CPU), "
+                   f"which writes {path}; or use 'random' or a path to a .msgpack policy file.")
+        else:
+            fix = (f"{listed}; or use 'random' or a path to a .msgpack policy file (written by "
+                   f"guitar_jax.agents.policy.save_policy); recipes to train: {', '.join(sorted(RECIPES))} "
+                   "(python -m guitar_jax.experts.train NAME).")
+        raise FileNotFoundError(f"policy '{text}' not found (looked for {path}). {fix}")
     network, params, meta = load_policy(path)
     sha = hashlib.sha256(path.read_bytes()).hexdigest()
     return NamedPolicy(text, network, params, meta, sha)
