@@ -79,7 +79,7 @@ def run_once(b: dict) -> float:
     jax.block_until_ready(b["state"])
     dt = time.perf_counter() - t
     b["times_s"].append(dt)
-    b["finite"] = bool(np.isfinite(float(metrics["train/critic_loss"])))
+    b["finite"] = bool(np.isfinite(float(metrics[b.get("finite_key", "train/critic_loss")])))
     return dt
 
 

@@ -11,7 +11,8 @@ Rows:
             lax.scan (env_throughput.py), and vs native MuJoCo rollout on the same model (native_rollout.py).
   2 update  SAC and PPO updates/s vs the measured float32 matmul roofline; Brax's SAC update (sac_update.py,
             ppo_update.py), timed in alternation.
-  3 loop    the full GUITAR loop (irl.make, SAC at UTD 1) in env steps/s as the env batch grows (guitar_loop.py).
+  3 loop    the full GUITAR loop (irl.make, SAC at UTD 1) in env steps/s as the env batch grows (guitar_loop.py),
+            and the GUITAR loop with PPO (Brax's Ant layout) at large batch (guitar_ppo.py).
   4 sb3     stable-baselines3 SAC (paper hyperparameters) on gymnasium's Ant-v5 / Humanoid-v5 vs our
             GUITAR loop at the same UTD (sb3_ref.py; needs pip install -e .[bench]).
   5 brax    Brax's sac.train / ppo.train vs our plain SAC / PPO on our Ant env, same env count and UTD,
@@ -48,6 +49,7 @@ class Profile:
     ppo: dict = dataclasses.field(default_factory=dict)  # PPOConfig overrides of row 2
     loop_sizes: tuple = (1, 16, 64, 256, 1024)
     loop_repeats: int = 2
+    ppo_loop_sizes: tuple = (256,)  # N of the GUITAR loop with PPO (PPOConfig's layout: unroll 5 x 16 unrolls)
     compare_envs: int = 16  # N of the GUITAR loop in rows 4 and 5 (paper.toml: 16)
     sb3_timed_steps: int = 1024
     sb3_learning_starts: int | None = None  # None: paper.toml's 10,000
@@ -61,7 +63,7 @@ PROFILES = {
     "full": Profile("full"),
     "quick": Profile("quick", env_names=("ant",), update_rounds=2, loop_sizes=(1, 16, 64), sb3_timed_steps=256),
     "gpu": Profile("gpu", env_batch=4096, native_threads=os.cpu_count() or 2, ppo_envs=4096,
-                   loop_sizes=(256, 1024, 4096, 16384), compare_envs=4096, sb3_timed_steps=1024,
+                   loop_sizes=(256, 1024, 4096, 16384), compare_envs=4096, ppo_loop_sizes=(4096, 8192), sb3_timed_steps=1024,
                    peer={"sac_envs": 4096, "sac_chunk_calls": 8, "sac_learning_starts": 8192, "sac_buffer": 1_000_000,
                          "ppo_envs": 4096, "ppo_unroll": 5, "ppo_unrolls": 16, "ppo_minibatches": 32,
                          "ppo_chunk_calls": 5, "eval_episodes": 16}),
@@ -250,7 +252,24 @@ def row_loop(p: Profile, ctx: dict) -> tuple[dict, list]:
             f"solver {_fmt(r['solver_s_per_grad_step'] * 1e3)} ms/grad step; disc+rollout "
             f"{_fmt(r['overhead_s_per_iteration'])} s per {pp['disc_every']} steps", None, "—",
             f"python benchmarks/guitar_loop.py --envs {n}"))
-    return {str(n): r for n, r in res.items()}, table
+    from benchmarks import guitar_ppo
+
+    gpu = p.name == "gpu"
+    layout = {"unroll_length": 5, "num_unrolls": 16, "num_minibatches": 32, "num_updates_per_batch": 4}
+    ppo_rows = {}
+    for n in p.ppo_loop_sizes:
+        print(f"[3] GUITAR loop with PPO, ant, N={n}", flush=True)
+        r = guitar_ppo.measure("ant", n, layout, repeats=max(3, p.loop_repeats))
+        ppo_rows[str(n)] = r
+        sps = r["measured_env_steps_per_s"]
+        table.append(table_row(
+            f"3 GUITAR loop with PPO, ant, N={n} (unroll 5 x 16, 32 minibatches, 4 epochs; disc every "
+            f"{r['measured_disc_every']:,} env steps)",
+            f"{_fmt(sps)} env steps/s", f"PPO calls alone {_fmt(r['solver_env_steps_per_s'])} env steps/s; "
+            f"learner episodes + disc {_fmt(r['overhead_s_per_iteration'])} s per iteration",
+            None, ">= 1,000,000 env steps/s on one H100" if gpu else "—",
+            f"python benchmarks/guitar_ppo.py --envs {n}", (sps >= 1e6) if gpu else None))
+    return {**{str(n): r for n, r in res.items()}, "ppo": ppo_rows}, table
 
 
 # --- row 4 ------------------------------------------------------------------------------------
