@@ -17,7 +17,10 @@ which the next `save` removes).
 """
 
 import json
+import logging
 import shutil
+import sys
+import traceback
 from pathlib import Path
 
 import jax
@@ -122,6 +125,51 @@ def save(directory: Path, step: int, state) -> Path:
     return path
 
 
+def _is_orphaned_read(unraisable) -> bool:
+    """A tensorstore read that orbax abandoned when another read of the same restore failed: it
+    completes after orbax closed its event loop, and its callback (call_soon_threadsafe on the
+    closed loop) raises 'Event loop is closed', which Python prints as a bare traceback."""
+    if unraisable.exc_type is not RuntimeError or str(unraisable.exc_value) != "Event loop is closed":
+        return False
+    frames = traceback.extract_tb(unraisable.exc_traceback)
+    return bool(frames) and frames[-1].name == "_check_closed" and any(f.name == "call_soon_threadsafe" for f in frames)
+
+
+class _DropOrphanedReads:
+    """sys.unraisablehook that drops `_is_orphaned_read` reports and passes on everything else."""
+
+    def __init__(self, previous):
+        self.previous = previous
+
+    def __call__(self, unraisable):
+        if not _is_orphaned_read(unraisable):
+            self.previous(unraisable)
+
+
+def _drop_orphaned_reads() -> None:
+    if not isinstance(sys.unraisablehook, _DropOrphanedReads):
+        sys.unraisablehook = _DropOrphanedReads(sys.unraisablehook)
+
+
+class _DropUnretrievedReads(logging.Filter):
+    """Drops asyncio's 'Task/Future exception was never retrieved' reports (logged when one is
+    garbage-collected) of reads of checkpoint folders whose restore already raised CheckpointError:
+    the other reads of that restore, which failed as well but were never awaited."""
+
+    def __init__(self):
+        super().__init__()
+        self.failed: set[str] = set()
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        message = record.getMessage()
+        unretrieved = message.partition("\n")[0].endswith("exception was never retrieved")  # Task or Future
+        return not (unretrieved and any(p in message for p in self.failed))
+
+
+_UNRETRIEVED = _DropUnretrievedReads()
+logging.getLogger("asyncio").addFilter(_UNRETRIEVED)
+
+
 def step_of(path: Path) -> int:
     return int(Path(path).name[len(_PREFIX):])
 
@@ -141,14 +189,20 @@ def restore(path: Path, template):
     with_paths, treedef = jax.tree_util.tree_flatten_with_path(template)
     leaves = [x for _, x in with_paths]
     want = _shapes(leaves)
+    hook = sys.unraisablehook
+    # Installed before orbax's restore, which closes its event loop before it raises: the reads it
+    # abandoned on a failure may report from then on, and the CheckpointError is the one message.
+    _drop_orphaned_reads()
     try:
         with ocp.StandardCheckpointer() as ckptr:
             raw = ckptr.restore(Path(path).resolve())
         raw = _unpack({k: np.asarray(v) for k, v in raw.items()})
     except Exception as err:  # orbax raises several types for missing, truncated or corrupt files
+        _UNRETRIEVED.failed.add(str(Path(path).resolve()))
         raise CheckpointError(
             f"checkpoint {path} cannot be restored into this run's state ({type(err).__name__}: {err}); "
             f"delete that folder to resume from the one before it, or start a new run") from err
+    sys.unraisablehook = hook  # a restore that succeeded abandoned no reads
     names = {_name(i): jax.tree_util.keystr(p) for i, (p, _) in enumerate(with_paths)}
     problems = [f"{len(raw)} stored arrays there, {len(want)} here"] if set(raw) != set(want) else []
     problems += [f"{names[k]} is {raw[k].dtype}{list(raw[k].shape)} there, {dtype}{list(shape)} here"

@@ -9,6 +9,8 @@ import dataclasses
 import errno
 import json
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import jax
@@ -246,6 +248,62 @@ def test_corrupt_checkpoint_is_named(tmp_path):
         assert f"checkpoint {broken} cannot be restored into this run's state" in msg, (name, msg)
         assert "delete that folder to resume from the one before it" in msg
     np.testing.assert_array_equal(checkpoint.restore(good, state)["obs"], state["obs"])
+
+
+TRUNCATED_RESTORE = """
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import orbax.checkpoint as ocp
+
+from guitar_jax import checkpoint
+
+state = {f"w{i:03d}": jnp.full((i % 7 + 1, 3), i, jnp.float32) for i in range(60)}
+first = Path(sys.argv[1]) / "step_000000001"
+with ocp.StandardCheckpointer() as ckptr:  # one array per leaf, the form before packing: 60 reads at once
+    ckptr.save(first, {f"{i:05d}": np.asarray(x) for i, x in enumerate(jax.tree.leaves(state))})
+for f in first.rglob("d/*"):
+    f.write_bytes(f.read_bytes()[:8])
+for step in range(1, 41):  # a fresh copy each time; one restore in 3 to 6 leaves reads behind
+    path = first.with_name(f"step_{step:09d}")
+    if step > 1:
+        shutil.copytree(first, path)
+    try:
+        checkpoint.restore(path, state)
+    except checkpoint.CheckpointError as err:
+        message = str(err)
+time.sleep(1)  # abandoned reads finish (and report) before the process exits
+
+
+class Loud:  # any other unraisable exception is still reported
+    def __del__(self):
+        raise ValueError("still reported")
+
+
+Loud()
+print(f"error: {message}", file=sys.stderr)  # as run.main reports it
+sys.exit(2)
+"""
+
+
+def test_truncated_checkpoint_prints_only_the_error_line(tmp_path):
+    """orbax abandons the other reads of a restore when one fails and closes its event loop; each
+    abandoned read then printed a 'RuntimeError: Event loop is closed' traceback (10 to 50 of them
+    after one restore in 3 to 6, of 60 arrays; some at exit). In a fresh process, as the user runs
+    it: the one error line, and other unraisable exceptions are still shown."""
+    proc = subprocess.run([sys.executable, "-c", TRUNCATED_RESTORE, str(tmp_path)], capture_output=True, text=True,
+                          timeout=300, env={**os.environ, "JAX_PLATFORMS": "cpu"})
+    assert proc.returncode == 2, proc.stderr[-3000:]
+    before, _, last = proc.stderr.rstrip("\n").rpartition("\n")
+    assert last.startswith(f"error: checkpoint {tmp_path / 'step_000000040'} cannot be restored into this run's "
+                           "state"), proc.stderr[-3000:]
+    assert "Event loop is closed" not in before, before[-3000:]
+    assert before.startswith("Exception ignored in: <function Loud.__del__") and "ValueError: still reported" in before
 
 
 def test_checkpoint_of_another_config_is_refused(tmp_path):
