@@ -14,10 +14,18 @@ written one array per leaf (before packing) still restore.
 Orbax writes into a temporary folder and renames it when complete, so a process killed mid-save
 leaves no `step_*` folder that `latest` would pick (only a `step_*.orbax-checkpoint-tmp*` folder,
 which the next `save` removes).
+
+Test hook: with GUITAR_JAX_TEST_SAVE_DELAY=SECONDS in the environment, every save sleeps that long
+after its arrays are written into the temporary folder and before orbax commits and renames it, so
+that a test can kill the process while a save is under way
+(tests/test_faults.py::test_sigkill_during_a_checkpoint_save_then_resume_equals_uninterrupted).
+Nothing else changes; unset or empty (the default) means no delay.
 """
 
+import asyncio
 import json
 import logging
+import os
 import shutil
 import sys
 import traceback
@@ -31,6 +39,7 @@ import orbax.checkpoint as ocp
 _PREFIX = "step_"
 _TMP = ".orbax-checkpoint-tmp"  # orbax's suffix of a save in progress
 _PACK_MAX_BYTES = 1 << 20  # leaves up to this size go into the one `packed` array
+SAVE_DELAY_ENV = "GUITAR_JAX_TEST_SAVE_DELAY"  # test hook, see the module docstring
 
 
 class CheckpointError(RuntimeError):
@@ -99,6 +108,20 @@ def _unpack(raw: dict) -> dict:
     return out
 
 
+class _DelayedCommit(ocp.path.atomicity.AtomicRenameTemporaryPath):
+    """Orbax's commit of a local save (marker file, then rename), after GUITAR_JAX_TEST_SAVE_DELAY s."""
+
+    async def finalize(self, *args, **kwargs):
+        await asyncio.sleep(float(os.environ[SAVE_DELAY_ENV]))
+        return await super().finalize(*args, **kwargs)
+
+
+def _checkpointer() -> ocp.StandardCheckpointer:
+    if os.environ.get(SAVE_DELAY_ENV):
+        return ocp.StandardCheckpointer(temporary_path_class=_DelayedCommit)
+    return ocp.StandardCheckpointer()
+
+
 def save(directory: Path, step: int, state) -> Path:
     """Writes `state` to directory/step_<step> (atomically) and returns that path.
 
@@ -111,7 +134,7 @@ def save(directory: Path, step: int, state) -> Path:
         shutil.rmtree(stale, ignore_errors=True)
     try:
         stored = _pack(jax.tree.leaves(jax.device_get(state)))
-        with ocp.StandardCheckpointer() as ckptr:
+        with _checkpointer() as ckptr:
             ckptr.save(path, stored)
             ckptr.wait_until_finished()
     except Exception as err:

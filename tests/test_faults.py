@@ -34,6 +34,7 @@ SETS = {"num_envs": 64, "disc_every": 10_240, "eval_every": 20_480, "eval_episod
 CLI = (["--env", "pointmass", "--algo", "mm", "--steps", str(STEPS)]
        + [a for k, v in SETS.items() for a in ("--set", f"{k}={v}")] + ["--no-progress"])
 SUBPROCESS_TIMEOUT_S = 900
+SAVE_DELAY_S = 120  # the killed-during-save process is killed long before a save of it could commit
 
 
 def small_config():
@@ -72,8 +73,11 @@ def _subprocess_env(tmp: Path) -> dict:
 
 
 class KilledAndResumed(threading.Thread):
-    """`python -m guitar_jax.run ...` killed with SIGKILL once its first checkpoint exists, then
-    `--resume RUN_DIR` in a second process; both in the background."""
+    """`python -m guitar_jax.run ...` killed with SIGKILL once its first checkpoint exists; then
+    `--resume RUN_DIR` killed with SIGKILL while orbax writes the second checkpoint (saves made slow
+    by the GUITAR_JAX_TEST_SAVE_DELAY hook of guitar_jax.checkpoint, so that the kill lands before
+    the commit); then `--resume RUN_DIR` to the end. All three in the background, one after the
+    other."""
 
     def __init__(self, tmp: Path):
         super().__init__(daemon=True)
@@ -112,10 +116,52 @@ class KilledAndResumed(threading.Thread):
         (self.run_dir,) = out.iterdir()
         self.first_s = time.time() - t0
         self.at_kill = {"checkpoints": checkpoints(self.run_dir), "rows": comparable(self.run_dir)}
+        self._kill_during_save()
         t1 = time.time()
         self.resumed = subprocess.run(self._cmd("--resume", str(self.run_dir), "--no-progress"), env=self.env,
                                       capture_output=True, text=True, timeout=SUBPROCESS_TIMEOUT_S)
         self.resume_s = time.time() - t1
+
+    def _kill_during_save(self):
+        """`--resume`, SIGKILLed as soon as orbax's temporary folder of step 2 holds array data
+        (polled every millisecond; the folder itself appears a few ms earlier, empty); each save of
+        that process sleeps SAVE_DELAY_S before its commit, so the kill comes before it."""
+        ckpt_dir = self.run_dir / "checkpoints"
+        tmp_name = "step_000000002" + checkpoint._TMP
+        assert not [n for n in os.listdir(ckpt_dir) if n.startswith(tmp_name)], os.listdir(ckpt_dir)
+
+        def writing() -> bool:
+            try:
+                return any(f.is_file() for n in os.listdir(ckpt_dir) if n.startswith(tmp_name)
+                           for f in (ckpt_dir / n).glob("**/d/*"))
+            except FileNotFoundError:  # a folder that went away while listed
+                return False
+
+        log = open(self.tmp / "killed_during_save.log", "wb")
+        env = {**self.env, checkpoint.SAVE_DELAY_ENV: str(SAVE_DELAY_S)}
+        t0 = time.time()
+        proc = subprocess.Popen(self._cmd("--resume", str(self.run_dir), "--no-progress"), env=env, stdout=log,
+                                stderr=subprocess.STDOUT)
+        try:
+            while not writing():
+                if proc.poll() is not None:
+                    raise RuntimeError(f"the resumed run ended (rc {proc.returncode}) before it saved step 2; "
+                                       f"see {self.tmp / 'killed_during_save.log'}")
+                if time.time() - t0 > SUBPROCESS_TIMEOUT_S:
+                    raise TimeoutError("no save of step 2 in time")
+                time.sleep(0.001)
+            proc.send_signal(signal.SIGKILL)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait()
+            log.close()
+        self.save_kill_rc = proc.returncode
+        self.save_kill_s = time.time() - t0
+        (tmp,) = [ckpt_dir / n for n in os.listdir(ckpt_dir) if n.startswith(tmp_name)]
+        self.during_save = {"checkpoints": checkpoints(self.run_dir), "rows": comparable(self.run_dir),
+                            "tmp_files": sorted(str(p.relative_to(tmp)) for p in tmp.rglob("*")),
+                            "latest": checkpoint.latest(ckpt_dir).name}
 
 
 @pytest.fixture(scope="module")
@@ -254,15 +300,21 @@ def test_diverging_run_stops_naming_the_iteration_and_keeps_its_checkpoint(unint
 # ------------------------------------------------------------------------------------ SIGKILL
 
 
-def test_sigkill_then_resume_equals_uninterrupted(killed_run, uninterrupted):
-    """The CLI killed by SIGKILL after its first checkpoint, then `--resume RUN_DIR`, writes the
-    metrics of the uninterrupted run, bit for bit; both CLI processes are fresh ones, so this also
-    shows that a fresh process computes what this one did (determinism across processes)."""
-    cfg, whole = uninterrupted
+def joined(killed_run) -> KilledAndResumed:
     killed_run.join(timeout=SUBPROCESS_TIMEOUT_S)
     assert not killed_run.is_alive(), "the subprocess runs took too long"
     if killed_run.error is not None:
         raise killed_run.error
+    return killed_run
+
+
+def test_sigkill_then_resume_equals_uninterrupted(killed_run, uninterrupted):
+    """The CLI killed by SIGKILL after its first checkpoint, then resumed (once killed again during
+    a save, see the next test, then to the end) writes the metrics of the uninterrupted run, bit
+    for bit; the CLI processes are fresh ones, so this also shows that a fresh process computes
+    what this one did (determinism across processes)."""
+    cfg, whole = uninterrupted
+    killed_run = joined(killed_run)
     assert killed_run.kill_rc == -signal.SIGKILL
     at_kill = killed_run.at_kill
     assert "step_000000001" in at_kill["checkpoints"] and "step_000000003" not in at_kill["checkpoints"]
@@ -276,3 +328,26 @@ def test_sigkill_then_resume_equals_uninterrupted(killed_run, uninterrupted):
     assert checkpoints(run_dir) == ["step_000000001", "step_000000002", "step_000000003"]
     assert json.loads((run_dir / "summary.json").read_text())["finished"]
     print(f"subprocess: first checkpoint after {killed_run.first_s:.0f} s, resume took {killed_run.resume_s:.0f} s")
+
+
+def test_sigkill_during_a_checkpoint_save_then_resume_equals_uninterrupted(killed_run, uninterrupted):
+    """A real SIGKILL while orbax writes step 2: the resumed CLI process of the test above is
+    killed as soon as the temporary folder of step 2 holds array data. Its half-written folder is no
+    checkpoint (no commit marker; `latest` is step 1), and the next `--resume` finishes with the
+    uninterrupted run's metrics, bit for bit, and removes the leftover."""
+    _, whole = uninterrupted
+    killed_run = joined(killed_run)
+    assert killed_run.save_kill_rc == -signal.SIGKILL
+    at_kill = killed_run.during_save
+    (tmp,) = [n for n in at_kill["checkpoints"] if n != "step_000000001"]
+    assert tmp.startswith("step_000000002" + checkpoint._TMP), at_kill["checkpoints"]
+    assert [f for f in at_kill["tmp_files"] if "d/" in f], at_kill["tmp_files"]  # array data was being written
+    assert "commit_success.txt" not in at_kill["tmp_files"]  # killed before orbax's commit
+    assert at_kill["latest"] == "step_000000001"
+    assert at_kill["rows"] == comparable(whole)[:2]  # row 2 is written before the save of step 2
+    resumed = killed_run.resumed
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert comparable(killed_run.run_dir) == comparable(whole)
+    assert checkpoints(killed_run.run_dir) == ["step_000000001", "step_000000002", "step_000000003"]
+    print(f"killed during the save of step 2 after {killed_run.save_kill_s:.0f} s "
+          f"(temporary folder: {at_kill['tmp_files']})")
