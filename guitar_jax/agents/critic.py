@@ -10,7 +10,13 @@ from guitar_jax.nets import MLP
 
 
 class QEnsemble(nn.Module):
-    """n independent Q(s, a) MLPs with stacked weights (one batched matmul per layer).
+    """n independent Q(s, a) MLPs, each its own sub-module (`q_0`, `q_1`, ...).
+
+    Separate MLPs rather than one MLP vmapped over stacked weights: XLA's CPU backend sends a
+    plain [256,256] x [256,256] product to YNNPACK, but runs the batched [2,256,256] products of
+    a vmapped ensemble (above all their weight gradients) through a slower generic dot; measured
+    with jax.profiler on 2 cores, the batched weight gradient of the hidden layer alone took
+    1.3 ms of a 9 ms update (benchmarks/sac_update.py).
 
     Attributes:
       hidden: hidden widths of each critic.
@@ -25,15 +31,8 @@ class QEnsemble(nn.Module):
     @nn.compact
     def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
         x = jnp.concatenate([obs, action], axis=-1)
-        ensemble = nn.vmap(
-            MLP,
-            variable_axes={"params": 0},
-            split_rngs={"params": True},
-            in_axes=None,
-            out_axes=-1,
-            axis_size=self.n,
-        )
-        return ensemble(layer_sizes=tuple(self.hidden) + (1,), name="q")(x)[..., 0, :]
+        sizes = tuple(self.hidden) + (1,)
+        return jnp.concatenate([MLP(layer_sizes=sizes, name=f"q_{i}")(x) for i in range(self.n)], axis=-1)
 
 
 class ValueNet(nn.Module):

@@ -7,7 +7,8 @@
 
 One `step` = `train_freq` batched env steps (B = venv.num_envs envs each) into a device-resident
 ring replay buffer, then `grad_steps` gradient steps inside one `lax.scan`, each on a fresh
-minibatch sampled from the buffer and relabelled by the reward function.
+minibatch sampled from the buffer and relabelled by the reward function (all minibatches of a
+call are drawn and relabelled together before the scan, with the params of that call).
 
 Reward function. `reward_fn(reward_params, obs [N, obs], action [N, act], next_obs [N, obs]) -> [N]`
 is a static function of explicit params; the params live in `state.reward_params`, so the IRL
@@ -264,17 +265,21 @@ def make_learning(
     def update(learner: Learner, buffer: replay_lib.ReplayBuffer, reward_params: Any, key: jax.Array):
         """cfg.grad_steps gradient steps, each on a fresh relabelled minibatch. Metrics are means."""
 
-        def body(learner, k):
-            k_sample, k_step = jax.random.split(k)
-            batch = replay_lib.sample(buffer, k_sample, cfg.batch_size)
-            if reward_fn is None:
-                reward = batch.reward
-            else:
-                reward = reward_fn(reward_params, batch.obs, batch.action, batch.next_obs)
-            chex.assert_shape(reward, (cfg.batch_size,))
-            return grad_step(learner, batch, cfg.reward_scale * reward, k_step)
-
-        learner, metrics = jax.lax.scan(body, learner, jax.random.split(key, cfg.grad_steps))
+        # All minibatches of the call are drawn and relabelled at once, before the scan: the
+        # reward params are fixed during a call, so this equals relabelling each minibatch at its
+        # step, and one [grad_steps * batch] gather and reward matmul beat grad_steps small ones.
+        k_sample, k_steps = jax.random.split(key)
+        n = cfg.grad_steps * cfg.batch_size
+        flat = replay_lib.sample(buffer, k_sample, n)
+        if reward_fn is None:
+            reward = flat.reward
+        else:
+            reward = reward_fn(reward_params, flat.obs, flat.action, flat.next_obs)
+        chex.assert_shape(reward, (n,))
+        per_step = lambda x: x.reshape((cfg.grad_steps, cfg.batch_size) + x.shape[1:])
+        xs = (jax.tree_util.tree_map(per_step, flat), per_step(cfg.reward_scale * reward),
+              jax.random.split(k_steps, cfg.grad_steps))
+        learner, metrics = jax.lax.scan(lambda learner, x: grad_step(learner, *x), learner, xs)
         return learner, jax.tree_util.tree_map(jnp.mean, metrics)
 
     return Learning(init=init, update=update, network=network, critic=critic)
