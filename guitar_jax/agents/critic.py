@@ -15,8 +15,8 @@ class QEnsemble(nn.Module):
     Separate MLPs rather than one MLP vmapped over stacked weights: XLA's CPU backend sends a
     plain [256,256] x [256,256] product to YNNPACK, but runs the batched [2,256,256] products of
     a vmapped ensemble (above all their weight gradients) through a slower generic dot; measured
-    with jax.profiler on 2 cores, the batched weight gradient of the hidden layer alone took
-    1.3 ms of a 9 ms update (benchmarks/sac_update.py).
+    with jax.profiler on 2 (loaded) cores, the batched weight gradient of the hidden layer alone
+    took 0.6-1.3 ms of an 8-9 ms update (benchmarks/sac_update.py's update).
 
     Attributes:
       hidden: hidden widths of each critic.
