@@ -148,6 +148,7 @@ def row_update(p: Profile, ctx: dict) -> tuple[dict, list]:
     data = su.fake_data(jax.random.key(42), su.BUFFER, args.obs, args.act)
     t0 = time.perf_counter()
     ours_fn, ours_state, ours_xla = su.make_ours(args, data)
+    adam_fn, adam_state, _ = su.make_ours(args, data, optimistic=False)
     brax_fn, brax_state, brax_xla = su.make_brax(args, data)
     ppo_cfg = ppo.PPOConfig(**p.ppo)
     ppo_fn, ppo_state, ppo_info = ppo_update.make(ppo_cfg, p.ppo_envs)
@@ -156,13 +157,16 @@ def row_update(p: Profile, ctx: dict) -> tuple[dict, list]:
     compile_s = time.perf_counter() - t0
     for _ in range(2):  # warm-up: first executions allocate
         ours_state, brax_state, ppo_state = ours_fn(ours_state), brax_fn(brax_state), ppo_fn(ppo_state)
-    jax.block_until_ready((ours_state, brax_state, ppo_state))
-    best = {"ours": 1e9, "brax": 1e9, "ppo": 1e9, "mm": 1e9, "chain": 1e9}
+        adam_state = adam_fn(adam_state)
+    jax.block_until_ready((ours_state, adam_state, brax_state, ppo_state))
+    best = {"ours": 1e9, "adam": 1e9, "brax": 1e9, "ppo": 1e9, "mm": 1e9, "chain": 1e9}
     for _ in range(p.update_rounds):
         best["mm"] = min(best["mm"], su.timed(mm_big, 3))
         best["chain"] = min(best["chain"], su.timed(mm_chain, 3))
         t, ours_state = su.best_time(ours_fn, ours_state, None)
         best["ours"] = min(best["ours"], t)
+        t, adam_state = su.best_time(adam_fn, adam_state, None)
+        best["adam"] = min(best["adam"], t)
         t, brax_state = su.best_time(brax_fn, brax_state, None)
         best["brax"] = min(best["brax"], t)
         t, ppo_state = su.best_time(ppo_fn, ppo_state, None)
@@ -171,13 +175,13 @@ def row_update(p: Profile, ctx: dict) -> tuple[dict, list]:
     mm_rate = mm_big_flops / best["mm"]
     ours_flops = su.analytic_flops(args.obs, args.act, args.hidden, args.batch, policy_forwards=2)
     brax_flops = su.analytic_flops(args.obs, args.act, args.hidden, args.batch, policy_forwards=3)
-    ours_ups, brax_ups = g / best["ours"], g / best["brax"]
+    ours_ups, brax_ups, adam_ups = g / best["ours"], g / best["brax"], g / best["adam"]
     ppo_mb_ups = ppo_info["updates_per_step"] / best["ppo"]
     ppo_rate = ppo_info["flop_per_step"] / best["ppo"]
     out = {
         "batch": args.batch, "obs": args.obs, "act": args.act, "hidden": [args.hidden] * 2, "grad_steps_per_call": g,
         "matmul_gflops_2048": mm_rate / 1e9, "matmul_gflops_256_chain": mm_chain_flops / best["chain"] / 1e9,
-        "sac_ours_updates_per_s": ours_ups, "sac_brax_updates_per_s": brax_ups,
+        "sac_ours_updates_per_s": ours_ups, "sac_brax_updates_per_s": brax_ups, "sac_ours_adam_updates_per_s": adam_ups,
         "sac_ours_gflop_per_update": ours_flops / 1e9, "sac_brax_gflop_per_update": brax_flops / 1e9,
         "sac_ours_xla_gflop_per_update": ours_xla / 1e9, "sac_brax_xla_gflop_per_update": brax_xla / 1e9,
         "sac_ours_roofline_fraction": ours_ups * ours_flops / mm_rate,
@@ -194,8 +198,10 @@ def row_update(p: Profile, ctx: dict) -> tuple[dict, list]:
                   f"{_fmt(ours_ups)} upd/s = {_fmt(ours_ups * ours_flops / 1e9)} GFLOP/s",
                   f"{_fmt(mm_rate / ours_flops)} upd/s at {roof}", ours_ups * ours_flops / mm_rate, "— (fraction)",
                   cmd_sac),
-        table_row("2 SAC update: ours vs Brax's SAC update", f"{_fmt(ours_ups)} upd/s", f"{_fmt(brax_ups)} upd/s (Brax)",
-                  ours_ups / brax_ups, "—", cmd_sac),
+        table_row("2 SAC update: ours (paper: optimistic Adam, linear lr) vs Brax's SAC update", f"{_fmt(ours_ups)} upd/s",
+                  f"{_fmt(brax_ups)} upd/s (Brax)", ours_ups / brax_ups, "—", cmd_sac),
+        table_row("2 SAC update: ours with Brax's optimiser (Adam, constant lr) vs Brax's", f"{_fmt(adam_ups)} upd/s",
+                  f"{_fmt(brax_ups)} upd/s (Brax)", adam_ups / brax_ups, ">= 1x", cmd_sac, adam_ups / brax_ups >= 1),
         table_row(f"2 PPO minibatch update vs roofline ({p.ppo_envs} envs, minibatch {ppo_info['minibatch']})",
                   f"{_fmt(ppo_mb_ups)} upd/s = {_fmt(ppo_rate / 1e9)} GFLOP/s",
                   f"{_fmt(mm_rate / ppo_info['flop_per_step'] * ppo_info['updates_per_step'])} upd/s at {roof}",

@@ -7,7 +7,9 @@ figure is the best of its rounds):
   * the float32 matmul rate of XLA on this machine (2048^3, and a chain of [256,256]x[256,256]
     products inside a lax.scan, the shape of the hidden layers of one update);
   * guitar_jax SAC: `Learning.update`, `grad_steps` gradient steps in one lax.scan, sampling its
-    minibatches from a device replay buffer of 1e5 Ant-sized transitions, state donated;
+    minibatches from a device replay buffer of 1e5 Ant-sized transitions, state donated; once
+    with the paper's optimistic Adam (the default) and once with plain Adam at a constant lr, the
+    optimiser of Brax's SAC (optimistic Adam's extra elementwise passes cost ~10% on 2 cores);
   * Brax SAC (brax.training.agents.sac losses, networks and replay buffer), the body of its
     `training_step` without the env: sample grad_steps * 256 transitions, then a lax.scan of its
     `sgd_step` (alpha, critic and actor updates and the target update), state donated.
@@ -96,8 +98,11 @@ def flops_of(compiled):
 
 
 # --- guitar_jax -------------------------------------------------------------------------------
-def make_ours(args, data):
-    cfg = sac.SACConfig(batch_size=args.batch, grad_steps=args.grad_steps, hidden=(args.hidden,) * 2)
+def make_ours(args, data, optimistic: bool = True):
+    """optimistic=True: the paper's optimistic Adam with the linear schedule (the package default);
+    False: plain Adam at a constant lr, the optimiser Brax's SAC uses (the like-for-like figure)."""
+    cfg = sac.SACConfig(batch_size=args.batch, grad_steps=args.grad_steps, hidden=(args.hidden,) * 2,
+                        optimistic=optimistic, lr_schedule="linear" if optimistic else "constant")
     learning = sac.make_learning(cfg, args.obs, args.act, None, decay_steps=10**7)
     buf = replay_lib.init(BUFFER, args.obs, args.act).replace(data=data, size=jnp.int32(BUFFER))
     learner = jax.jit(learning.init)(jax.random.key(0))
@@ -218,21 +223,24 @@ def main():
     data = fake_data(jax.random.key(42), BUFFER, args.obs, args.act)
     t0 = time.perf_counter()
     ours_fn, ours_state, ours_xla = make_ours(args, data)
+    adam_fn, adam_state, _ = make_ours(args, data, optimistic=False)
     brax_fn, brax_state, brax_xla = make_brax(args, data)
     mm_big, mm_big_flops = make_matmul(2048)
     mm_chain, mm_chain_flops = make_chain(args.batch, args.hidden)
     compile_s = time.perf_counter() - t0
 
-    best = {"ours": 1e9, "brax": 1e9, "mm": 1e9, "chain": 1e9}
+    best = {"ours": 1e9, "adam": 1e9, "brax": 1e9, "mm": 1e9, "chain": 1e9}
     for _ in range(2):  # warm-up: first executions allocate
-        ours_state = ours_fn(ours_state)
+        ours_state, adam_state = ours_fn(ours_state), adam_fn(adam_state)
         brax_state = brax_fn(brax_state)
-    jax.block_until_ready((ours_state, brax_state))
+    jax.block_until_ready((ours_state, adam_state, brax_state))
     for _ in range(args.rounds):
         best["mm"] = min(best["mm"], timed(mm_big, 3))
         best["chain"] = min(best["chain"], timed(mm_chain, 3))
         t, ours_state = best_time(ours_fn, ours_state, None)
         best["ours"] = min(best["ours"], t)
+        t, adam_state = best_time(adam_fn, adam_state, None)
+        best["adam"] = min(best["adam"], t)
         t, brax_state = best_time(brax_fn, brax_state, None)
         best["brax"] = min(best["brax"], t)
 
@@ -252,6 +260,9 @@ def main():
         "ours_updates_per_s": ours_ups,
         "brax_updates_per_s": brax_ups,
         "ours_over_brax": ours_ups / brax_ups,
+        # Ours with Brax's optimiser (Adam, constant lr) instead of the paper's optimistic Adam.
+        "ours_adam_updates_per_s": g / best["adam"],
+        "ours_adam_over_brax": g / best["adam"] / brax_ups,
         "ours_gflop_per_update": ours_flops / 1e9,
         "brax_gflop_per_update": brax_flops / 1e9,
         "ours_xla_gflop_per_update": ours_xla / 1e9,
@@ -271,7 +282,7 @@ def main():
         f"| {result['machine']} | matmul {mm_rate / 1e9:.0f} GFLOP/s (256-chain {chain_rate / 1e9:.0f}) "
         f"| ours {ours_ups:.1f} upd/s = {result['ours_roofline_fraction']:.2f} roofline "
         f"| brax {brax_ups:.1f} upd/s = {result['brax_roofline_fraction']:.2f} roofline "
-        f"| ours/brax {result['ours_over_brax']:.2f} |"
+        f"| ours/brax {result['ours_over_brax']:.2f} (with Adam as Brax: {result['ours_adam_over_brax']:.2f}) |"
     )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
