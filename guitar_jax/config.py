@@ -116,6 +116,12 @@ def valid_keys(obj=None, prefix: str = "") -> list[str]:
 
 def _coerce(key: str, template: Any, value: Any, hint: Any) -> Any:
     """value (from TOML or a `--set` string) as the type of the field it replaces."""
+    if isinstance(value, str) and isinstance(template, str) and value.strip().startswith("[") and "tuple" in str(hint):
+        # A field that is a name or a list (disc.features: "full" or obs indices such as [0]).
+        try:
+            value = json.loads(value.strip())
+        except json.JSONDecodeError:
+            raise ConfigError(f"{key} must be a name or a JSON list such as [0, 1], got {value!r}") from None
     if isinstance(value, str) and not isinstance(template, str):
         text = value.strip()
         try:
@@ -153,6 +159,15 @@ def _coerce(key: str, template: Any, value: Any, hint: Any) -> Any:
                               f"{key}=[{value},{value}] for two hidden layers of {value}, or {key}=[{value}] for one")
         raise ConfigError(f"{key} is a list, got the single number {value}; write {key}=[{value}] for a list of one")
     if isinstance(value, list):
+        ints = isinstance(template, tuple) and template and all(isinstance(x, int) for x in template)
+        if ints or "tuple[int" in str(hint):
+            bad = [x for x in value if isinstance(x, bool) or not isinstance(x, (int, float))
+                   or (isinstance(x, float) and not x.is_integer())]
+            if bad or not value:
+                raise ConfigError(f"{key} must be a non-empty list of integers, got {value!r}")
+            value = [int(x) for x in value]
+            if key.rpartition(".")[2].endswith("hidden") and min(value) <= 0:
+                raise ConfigError(f"{key} widths must be positive integers, got {value!r}")
         return tuple(value)
     return value
 

@@ -121,6 +121,17 @@ def test_single_number_for_hidden_widths_shows_the_list_syntax(cli):
         assert load_config("mm", "pointmass", "cpu", {"disc.hidden": given}).disc.hidden == hidden
 
 
+def test_lists_of_integers_are_checked_and_features_take_a_list(cli):
+    """Widths and obs indices must be integers (64.7 was truncated to 64); disc.features, whose
+    default is a name, takes a JSON list on the command line too (it was read as the text '[0]')."""
+    refused(cli, *BASE, "--set", "disc.hidden=[64.7]", expect="error: disc.hidden must be a non-empty list of integers, got [64.7]")
+    refused(cli, *BASE, "--set", "sac.hidden=[256,0]", expect="error: sac.hidden widths must be positive integers, got [256, 0]")
+    refused(cli, *BASE, "--set", "disc.features=[0.5]", expect="disc.features must be a non-empty list of integers, got [0.5]")
+    refused(cli, *BASE, "--set", "disc.features=[0", expect="disc.features must be a name or a JSON list such as [0, 1], got '[0'")
+    assert load_config("mm", "pointmass", "cpu", {"disc.features": "[0]"}).disc.features == (0,)
+    assert load_config("mm", "pointmass", "cpu", {"disc.features": "state"}).disc.features == "state"
+
+
 def test_learning_rates_must_be_positive_and_finite(cli):
     for key in ("ppo.learning_rate", "sac.learning_rate", "disc.lr", "bc.lr"):
         for value in ("0", "-1", "NaN", "Infinity"):
