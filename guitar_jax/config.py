@@ -163,10 +163,10 @@ def _coerce(key: str, template: Any, value: Any, hint: Any) -> Any:
         if ints or "tuple[int" in str(hint):
             bad = [x for x in value if isinstance(x, bool) or not isinstance(x, (int, float))
                    or (isinstance(x, float) and not x.is_integer())]
-            if bad or not value:
-                raise ConfigError(f"{key} must be a non-empty list of integers, got {value!r}")
+            if bad:  # an empty list passes: no hidden layers is a valid (linear) net
+                raise ConfigError(f"{key} must be a list of integers, got {value!r}")
             value = [int(x) for x in value]
-            if key.rpartition(".")[2].endswith("hidden") and min(value) <= 0:
+            if key.rpartition(".")[2].endswith("hidden") and any(x <= 0 for x in value):
                 raise ConfigError(f"{key} widths must be positive integers, got {value!r}")
         return tuple(value)
     return value

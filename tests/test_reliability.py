@@ -124,9 +124,9 @@ def test_single_number_for_hidden_widths_shows_the_list_syntax(cli):
 def test_lists_of_integers_are_checked_and_features_take_a_list(cli):
     """Widths and obs indices must be integers (64.7 was truncated to 64); disc.features, whose
     default is a name, takes a JSON list on the command line too (it was read as the text '[0]')."""
-    refused(cli, *BASE, "--set", "disc.hidden=[64.7]", expect="error: disc.hidden must be a non-empty list of integers, got [64.7]")
+    refused(cli, *BASE, "--set", "disc.hidden=[64.7]", expect="error: disc.hidden must be a list of integers, got [64.7]")
     refused(cli, *BASE, "--set", "sac.hidden=[256,0]", expect="error: sac.hidden widths must be positive integers, got [256, 0]")
-    refused(cli, *BASE, "--set", "disc.features=[0.5]", expect="disc.features must be a non-empty list of integers, got [0.5]")
+    refused(cli, *BASE, "--set", "disc.features=[0.5]", expect="disc.features must be a list of integers, got [0.5]")
     refused(cli, *BASE, "--set", "disc.features=[0", expect="disc.features must be a name or a JSON list such as [0, 1], got '[0'")
     assert load_config("mm", "pointmass", "cpu", {"disc.features": "[0]"}).disc.features == (0,)
     assert load_config("mm", "pointmass", "cpu", {"disc.features": "state"}).disc.features == "state"
