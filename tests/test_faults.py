@@ -95,24 +95,10 @@ class KilledAndResumed(threading.Thread):
 
     def _run(self):
         out = self.tmp / "out"
-        log = open(self.tmp / "killed.log", "wb")
         t0 = time.time()
-        proc = subprocess.Popen(self._cmd(*CLI, "--out", str(out)), env=self.env, stdout=log, stderr=subprocess.STDOUT)
-        try:
-            while not list(out.glob("*/checkpoints/step_000000001")):
-                if proc.poll() is not None:
-                    raise RuntimeError(f"the run ended (rc {proc.returncode}) before its first checkpoint; "
-                                       f"see {self.tmp / 'killed.log'}")
-                if time.time() - t0 > SUBPROCESS_TIMEOUT_S:
-                    raise TimeoutError("no first checkpoint in time")
-                time.sleep(0.05)
-            proc.send_signal(signal.SIGKILL)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-            proc.wait()
-            log.close()
-        self.kill_rc = proc.returncode
+        self.kill_rc, _ = self._kill_when(self._cmd(*CLI, "--out", str(out)), self.env, "killed.log",
+                                          lambda: bool(list(out.glob("*/checkpoints/step_000000001"))),
+                                          "its first checkpoint", poll_s=0.05)
         (self.run_dir,) = out.iterdir()
         self.first_s = time.time() - t0
         self.at_kill = {"checkpoints": checkpoints(self.run_dir), "rows": comparable(self.run_dir)}
@@ -121,6 +107,26 @@ class KilledAndResumed(threading.Thread):
         self.resumed = subprocess.run(self._cmd("--resume", str(self.run_dir), "--no-progress"), env=self.env,
                                       capture_output=True, text=True, timeout=SUBPROCESS_TIMEOUT_S)
         self.resume_s = time.time() - t1
+
+    def _kill_when(self, cmd, env, log_name, ready, what, poll_s):
+        """Starts cmd, SIGKILLs it as soon as ready() holds (polled every poll_s); (returncode, seconds)."""
+        log = open(self.tmp / log_name, "wb")
+        t0 = time.time()
+        proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+        try:
+            while not ready():
+                if proc.poll() is not None:
+                    raise RuntimeError(f"the run ended (rc {proc.returncode}) before {what}; see {self.tmp / log_name}")
+                if time.time() - t0 > SUBPROCESS_TIMEOUT_S:
+                    raise TimeoutError(f"not {what} in time")
+                time.sleep(poll_s)
+            proc.send_signal(signal.SIGKILL)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait()
+            log.close()
+        return proc.returncode, time.time() - t0
 
     def _kill_during_save(self):
         """`--resume`, SIGKILLed as soon as orbax's temporary folder of step 2 holds array data
@@ -137,27 +143,10 @@ class KilledAndResumed(threading.Thread):
             except FileNotFoundError:  # a folder that went away while listed
                 return False
 
-        log = open(self.tmp / "killed_during_save.log", "wb")
         env = {**self.env, checkpoint.SAVE_DELAY_ENV: str(SAVE_DELAY_S)}
-        t0 = time.time()
-        proc = subprocess.Popen(self._cmd("--resume", str(self.run_dir), "--no-progress"), env=env, stdout=log,
-                                stderr=subprocess.STDOUT)
-        try:
-            while not writing():
-                if proc.poll() is not None:
-                    raise RuntimeError(f"the resumed run ended (rc {proc.returncode}) before it saved step 2; "
-                                       f"see {self.tmp / 'killed_during_save.log'}")
-                if time.time() - t0 > SUBPROCESS_TIMEOUT_S:
-                    raise TimeoutError("no save of step 2 in time")
-                time.sleep(0.001)
-            proc.send_signal(signal.SIGKILL)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-            proc.wait()
-            log.close()
-        self.save_kill_rc = proc.returncode
-        self.save_kill_s = time.time() - t0
+        self.save_kill_rc, self.save_kill_s = self._kill_when(
+            self._cmd("--resume", str(self.run_dir), "--no-progress"), env, "killed_during_save.log", writing,
+            "it saved step 2", poll_s=0.001)
         (tmp,) = [ckpt_dir / n for n in os.listdir(ckpt_dir) if n.startswith(tmp_name)]
         self.during_save = {"checkpoints": checkpoints(self.run_dir), "rows": comparable(self.run_dir),
                             "tmp_files": sorted(str(p.relative_to(tmp)) for p in tmp.rglob("*")),
