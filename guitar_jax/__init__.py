@@ -10,6 +10,10 @@ import importlib
 
 __version__ = "0.1.0"
 
+from guitar_jax._quiet_import import import_mjx_quietly  # noqa: E402
+
+import_mjx_quietly()  # before brax or our envs import it
+
 from guitar_jax.envs import list_envs, make_env  # noqa: E402
 
 # Submodules load on first use, so `import guitar_jax` stays light for env-only users.

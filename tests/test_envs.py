@@ -200,3 +200,14 @@ def test_block_maze_rewards_by_hallway():
     r, term, _, _ = task.reward(None, D((0.0, 0.0)), None, None, {"goal": goal, "hallway": jnp.int32(0)}, env.dt)
     assert float(r) == 0.0 and float(term) == 0.0
     assert math.isclose(task.goal_xy[0], 8.0) and math.isclose(task.goal_xy[1], 0.0)
+
+
+def test_import_prints_nothing_when_warp_is_not_installed():
+    # mujoco.mjx prints two "Failed to import warp" lines without its optional GPU backend;
+    # `import guitar_jax` keeps stdout clean (a CLI's output and piped JSON stay readable).
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", "import guitar_jax, brax.envs"], capture_output=True, text=True,
+                         check=True)
+    assert "Failed to import" not in out.stdout, out.stdout
