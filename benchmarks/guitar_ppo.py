@@ -24,7 +24,17 @@ import jax
 import numpy as np
 
 import guitar_jax as gj
+from guitar_jax.agents.ppo import PPOConfig
 from guitar_jax.config import load_config
+
+# Brax's Ant layout, which PPOConfig's defaults hold; the suite's row 3 uses it too.
+LAYOUT_KEYS = ("unroll_length", "num_unrolls", "num_minibatches", "num_updates_per_batch")
+DEFAULT_LAYOUT = {k: getattr(PPOConfig(), k) for k in LAYOUT_KEYS}
+
+
+def describe(layout: dict) -> str:
+    return (f"unroll {layout['unroll_length']} x {layout['num_unrolls']}, {layout['num_minibatches']} minibatches, "
+            f"{layout['num_updates_per_batch']} epochs")
 
 try:
     from benchmarks.env_throughput import reset_buffer
@@ -83,10 +93,10 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="ant")
     p.add_argument("--envs", type=int, default=256)
-    p.add_argument("--unroll", type=int, default=5)
-    p.add_argument("--unrolls", type=int, default=16)
-    p.add_argument("--minibatches", type=int, default=32)
-    p.add_argument("--epochs", type=int, default=4)
+    p.add_argument("--unroll", type=int, default=DEFAULT_LAYOUT["unroll_length"])
+    p.add_argument("--unrolls", type=int, default=DEFAULT_LAYOUT["num_unrolls"])
+    p.add_argument("--minibatches", type=int, default=DEFAULT_LAYOUT["num_minibatches"])
+    p.add_argument("--epochs", type=int, default=DEFAULT_LAYOUT["num_updates_per_batch"])
     p.add_argument("--disc-every", type=int, default=1_000_000, help="disc_every of the projected figure")
     p.add_argument("--repeats", type=int, default=5)
     args = p.parse_args(argv)

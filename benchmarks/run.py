@@ -261,7 +261,7 @@ def row_loop(p: Profile, ctx: dict) -> tuple[dict, list]:
     from benchmarks import guitar_ppo
 
     gpu = p.name == "gpu"
-    layout = {"unroll_length": 5, "num_unrolls": 16, "num_minibatches": 32, "num_updates_per_batch": 4}
+    layout = guitar_ppo.DEFAULT_LAYOUT
     ppo_rows = {}
     for n in p.ppo_loop_sizes:
         print(f"[3] GUITAR loop with PPO, ant, N={n}", flush=True)
@@ -269,7 +269,7 @@ def row_loop(p: Profile, ctx: dict) -> tuple[dict, list]:
         ppo_rows[str(n)] = r
         sps = r["measured_env_steps_per_s"]
         table.append(table_row(
-            f"3 GUITAR loop with PPO, ant, N={n} (unroll 5 x 16, 32 minibatches, 4 epochs; disc every "
+            f"3 GUITAR loop with PPO, ant, N={n} ({guitar_ppo.describe(layout)}; disc every "
             f"{r['measured_disc_every']:,} env steps)",
             f"{_fmt(sps)} env steps/s", f"PPO calls alone {_fmt(r['solver_env_steps_per_s'])} env steps/s; "
             f"learner episodes + disc {_fmt(r['overhead_s_per_iteration'])} s per iteration",
