@@ -29,6 +29,29 @@ class MLP(nn.Module):
         return x
 
 
+class SDEHead(nn.Module):
+    """ReLU trunk -> (latent features, linear mean head) plus gSDE's log-std matrix as a parameter.
+
+    Attributes:
+      hidden: trunk widths (the latent is the last one).
+      action_size: width of the mean head.
+      log_std_init: initial value of every entry of the [latent, action] log-std matrix.
+    """
+
+    hidden: Sequence[int]
+    action_size: int
+    log_std_init: float = -3.0
+    kernel_init: Callable = nn.initializers.lecun_uniform()
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+        for i, size in enumerate(self.hidden):
+            x = nn.relu(nn.Dense(size, kernel_init=self.kernel_init, name=f"dense_{i}")(x))
+        mean = nn.Dense(self.action_size, kernel_init=self.kernel_init, name=f"dense_{len(self.hidden)}")(x)
+        log_std = self.param("log_std", nn.initializers.constant(self.log_std_init), (x.shape[-1], self.action_size))
+        return x, mean, log_std
+
+
 def mlp(hidden: Sequence[int], out: int) -> MLP:
     """An MLP with hidden widths `hidden` and `out` linear outputs."""
     return MLP(layer_sizes=tuple(hidden) + (out,))

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 from brax.training.acme import running_statistics
 
-from guitar_jax.nets import mlp, tanh_gaussian_log_prob
+from guitar_jax.nets import SDEHead, mlp, tanh_gaussian_log_prob
 
 MIN_STD = 1e-3
 
@@ -73,11 +73,60 @@ class PolicyNetwork:
         return self.mode(params, obs) if deterministic else self.sample(params, obs, key)[0]
 
 
+@dataclasses.dataclass(frozen=True)
+class SDEPolicyNetwork(PolicyNetwork):
+    """A tanh-Gaussian policy with generalised state-dependent exploration (gSDE; Raffin et al.
+    2022), as stable-baselines3's SAC builds it (use_sde=True, full_std, no expln, features not
+    learned by the noise, mean clipped to [-clip_mean, clip_mean]).
+
+    Exploration noise is eps(s) = z(s) @ W with z(s) the policy's last hidden features (gradient
+    stopped) and W ~ N(0, exp(log_std)^2) a [latent, act] matrix. Held fixed over many steps (the
+    SAC collector draws one W per env per `step`), it explores smoothly in time. For one W the
+    pre-tanh action is Gaussian with variance z(s)^2 @ exp(2 log_std), so `distribution` returns
+    that mean and log-std, and `sample`/log-probabilities (the SAC losses) are the shared
+    tanh-Gaussian ones with independent noise per row: same marginal law and the same expected
+    gradients as SB3's one W per minibatch, without its correlation across the batch.
+    """
+
+    log_std_init: float = -3.0
+    clip_mean: float = 2.0
+    epsilon: float = 1e-6  # added to the variance (SB3's value)
+
+    @property
+    def module(self):
+        return SDEHead(tuple(self.hidden), self.action_size, self.log_std_init)
+
+    def _forward(self, params: PolicyParams, obs: jax.Array):
+        x = running_statistics.normalize(obs, params.normalizer)
+        latent, mean, log_std = self.module.apply(params.network, x)
+        if self.clip_mean > 0:
+            mean = jnp.clip(mean, -self.clip_mean, self.clip_mean)
+        return jax.lax.stop_gradient(latent), mean, log_std
+
+    def distribution(self, params: PolicyParams, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        latent, mean, log_std = self._forward(params, obs)
+        variance = jnp.square(latent) @ jnp.exp(2.0 * log_std) + self.epsilon
+        return mean, 0.5 * jnp.log(variance)
+
+    def exploration_matrices(self, params: PolicyParams, key: jax.Array, batch: int) -> jax.Array:
+        """W [batch, latent, act] ~ N(0, exp(log_std)^2): one noise matrix per env."""
+        log_std = params.network["params"]["log_std"]
+        return jnp.exp(log_std) * jax.random.normal(key, (batch,) + log_std.shape)
+
+    def sample_with(self, params: PolicyParams, obs: jax.Array, matrices: jax.Array) -> jax.Array:
+        """Actions [B, act] for obs [B, obs] under fixed per-env noise matrices [B, latent, act]."""
+        latent, mean, _ = self._forward(params, obs)
+        return jnp.tanh(mean + jnp.einsum("bl,bla->ba", latent, matrices))
+
+
+NETWORKS = {cls.__name__: cls for cls in (PolicyNetwork, SDEPolicyNetwork)}
+
+
 def save_policy(path: str | Path, network: PolicyNetwork, params: PolicyParams, meta: dict | None = None) -> None:
     """Writes sizes, params and a provenance record to one msgpack file (atomically)."""
     path = Path(path)
     payload = {
-        "sizes": json.dumps(dataclasses.asdict(network)),
+        "sizes": json.dumps({"kind": type(network).__name__, **dataclasses.asdict(network)}),
         "meta": json.dumps(meta or {}),
         "params": flax.serialization.to_state_dict(jax.device_get(params)),
     }
@@ -92,7 +141,8 @@ def load_policy(path: str | Path) -> tuple[PolicyNetwork, PolicyParams, dict]:
     try:
         payload = flax.serialization.msgpack_restore(path.read_bytes())
         sizes = json.loads(payload["sizes"])
-        network = PolicyNetwork(sizes["obs_size"], sizes["action_size"], tuple(sizes["hidden"]))
+        cls = NETWORKS[sizes.pop("kind", "PolicyNetwork")]  # files before gSDE have no kind
+        network = cls(**{**sizes, "hidden": tuple(sizes["hidden"])})
         template = network.init(jax.random.key(0))
         params = flax.serialization.from_state_dict(template, payload["params"])
         meta = json.loads(payload["meta"])

@@ -22,7 +22,10 @@ Conventions follow stable-baselines3, whose SAC the paper used: critic loss
 -act_size; alpha starts at 1 and uses plain Adam; the actor uses the just-updated critics and the
 pre-update alpha; Polyak averaging of the targets after every gradient step. Unlike Brax, a
 time-limit truncation bootstraps from the true next observation instead of being masked out.
-gSDE (paper Table 1) is not implemented: exploration is the shared tanh-Gaussian policy's.
+gSDE (paper Table 1; `gsde=True`, the paper preset): the policy is an `SDEPolicyNetwork` and the
+collector draws one noise matrix per env at the start of every `step` and holds it for its
+`train_freq` env steps (SB3's sde_sample_freq=-1: new noise each rollout); the losses use the
+network's state-dependent Gaussian (see SDEPolicyNetwork).
 """
 
 import dataclasses
@@ -39,7 +42,7 @@ from brax.training.acme import running_statistics
 from guitar_jax.agents import replay as replay_lib
 from guitar_jax.agents.critic import QEnsemble
 from guitar_jax.agents.losses import polyak, soft_q_target
-from guitar_jax.agents.policy import PolicyNetwork, PolicyParams
+from guitar_jax.agents.policy import PolicyNetwork, PolicyParams, SDEPolicyNetwork
 from guitar_jax.optim import make_optimizer
 from guitar_jax.types import Transition
 
@@ -68,6 +71,8 @@ class SACConfig:
     reward_scale: float = 1.0  # multiplies every (relabelled) reward
     normalize_observations: bool = True  # brax running_statistics, in PolicyParams.normalizer
     max_grad_norm: float | None = None  # optional global-norm clipping of every gradient
+    gsde: bool = False  # state-dependent exploration (paper Table 1: on; SB3 use_sde)
+    gsde_log_std_init: float = -3.0  # initial log-std of the gSDE noise matrix (SB3's SAC default)
 
     def validate(self) -> None:
         positive = ("buffer_size", "batch_size", "train_freq", "grad_steps", "total_env_steps", "n_critics")
@@ -179,7 +184,10 @@ def make_learning(
       decay_steps: gradient steps over which a linear lr schedule falls to 0.
     """
     cfg.validate()
-    network = PolicyNetwork(obs_size, action_size, tuple(cfg.hidden))
+    if cfg.gsde:
+        network = SDEPolicyNetwork(obs_size, action_size, tuple(cfg.hidden), log_std_init=cfg.gsde_log_std_init)
+    else:
+        network = PolicyNetwork(obs_size, action_size, tuple(cfg.hidden))
     critic = QEnsemble(hidden=tuple(cfg.hidden), n=cfg.n_critics)
     decay = decay_steps if cfg.lr_schedule == "linear" else None
     opt_kw = dict(decay_steps=decay, max_grad_norm=cfg.max_grad_norm)
@@ -345,10 +353,16 @@ def make(cfg: SACConfig, env, reward_fn: RewardFn | None = None, reward_params: 
     def collect(state: SACState, key: jax.Array):
         policy = state.learner.policy
         explore = state.env_steps < cfg.learning_starts
+        if cfg.gsde:  # one noise matrix per env, held for this call's train_freq steps
+            key, k_noise = jax.random.split(key)
+            noise = network.exploration_matrices(policy, k_noise, num_envs)
 
         def one(env_state, k):
             k_pi, k_rand = jax.random.split(k)
-            a_pi = network.sample(policy, env_state.obs, k_pi)[0]
+            if cfg.gsde:
+                a_pi = network.sample_with(policy, env_state.obs, noise)
+            else:
+                a_pi = network.sample(policy, env_state.obs, k_pi)[0]
             a_rand = jax.random.uniform(k_rand, a_pi.shape, minval=-1.0, maxval=1.0)
             action = jnp.where(explore, a_rand, a_pi)
             nxt = env.step(env_state, action)
