@@ -36,6 +36,7 @@ def _parse():
     p.add_argument("--obs", type=int, default=27, help="Ant: 27")
     p.add_argument("--act", type=int, default=8, help="Ant: 8")
     p.add_argument("--hidden", type=int, default=256, help="width of the 2 hidden layers")
+    p.add_argument("--gsde", action="store_true", help="our update with gSDE's policy (the paper's setting)")
     p.add_argument("--out", default=str(Path(__file__).parent / "results" / "sac_update.json"))
     return p.parse_args()
 
@@ -102,7 +103,7 @@ def make_ours(args, data, optimistic: bool = True):
     """optimistic=True: the paper's optimistic Adam with the linear schedule (the package default);
     False: plain Adam at a constant lr, the optimiser Brax's SAC uses (the like-for-like figure)."""
     cfg = sac.SACConfig(batch_size=args.batch, grad_steps=args.grad_steps, hidden=(args.hidden,) * 2,
-                        optimistic=optimistic, lr_schedule="linear" if optimistic else "constant")
+                        optimistic=optimistic, lr_schedule="linear" if optimistic else "constant", gsde=args.gsde)
     learning = sac.make_learning(cfg, args.obs, args.act, None, decay_steps=10**7)
     buf = replay_lib.init(BUFFER, args.obs, args.act).replace(data=data, size=jnp.int32(BUFFER))
     learner = jax.jit(learning.init)(jax.random.key(0))
@@ -254,7 +255,7 @@ def main():
         "benchmark": "sac_update",
         "machine": f"{platform.processor() or platform.machine()}, {args.threads} cores (affinity), jax {jax.__version__}",
         "batch": args.batch, "obs": args.obs, "act": args.act, "hidden": [args.hidden] * 2,
-        "grad_steps_per_call": g,
+        "grad_steps_per_call": g, "gsde": args.gsde,
         "matmul_gflops_2048": mm_rate / 1e9,
         "matmul_gflops_256_chain": chain_rate / 1e9,
         "ours_updates_per_s": ours_ups,

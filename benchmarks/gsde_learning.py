@@ -1,0 +1,80 @@
+"""Does gSDE pay? Plain SAC on an env's own reward, the paper's SAC settings, with and without
+state-dependent exploration, the same seeds vmapped: ground-truth return against env steps,
+and the cost per env step.
+
+    python benchmarks/gsde_learning.py --env ant --steps 60000 --seeds 2
+
+The paper (Table 1) ran SB3's SAC with gSDE on; guitar_jax's SACConfig has it off by default and
+the paper preset turns it on. Writes benchmarks/results/gsde_learning-<env>.json.
+"""
+
+import argparse
+import dataclasses
+import json
+import platform
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+import guitar_jax as gj
+from guitar_jax.agents import sac
+from guitar_jax.envs.wrapper import TrainEnv
+from guitar_jax.evaluate import make_evaluator
+
+
+def train(env, cfg: sac.SACConfig, num_envs: int, seeds: int, steps: int, eval_every: int, episodes: int) -> dict:
+    agent = sac.make(cfg, TrainEnv(env, num_envs))
+    per_call = cfg.train_freq * num_envs
+    calls = max(1, eval_every // per_call)
+
+    @jax.jit
+    def chunk(states):
+        return jax.lax.scan(lambda s, _: (jax.vmap(agent.step)(s)[0], None), states, None, length=calls)[0]
+
+    evaluate = make_evaluator(env, agent.network, episodes)
+    ev = jax.jit(jax.vmap(lambda p, k: evaluate(p, k)["eval/return"]))
+    states = jax.jit(jax.vmap(agent.init))(jax.random.split(jax.random.key(0), seeds))
+    curve, wall = [], 0.0
+    while int(states.env_steps[0]) < steps:
+        t = time.perf_counter()
+        states = jax.block_until_ready(chunk(states))
+        wall += time.perf_counter() - t
+        returns = np.asarray(ev(agent.policy(states), jax.random.split(jax.random.key(1), seeds)))
+        curve.append({"env_steps": int(states.env_steps[0]), "returns": returns.tolist()})
+        print(f"  gsde={cfg.gsde} {curve[-1]['env_steps']:>8,} env steps: returns {np.round(returns, 1)} "
+              f"({wall:.0f} s training incl. compile)", flush=True)
+    return {"gsde": cfg.gsde, "curve": curve, "train_wall_s": wall}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", default="ant")
+    p.add_argument("--steps", type=int, default=60_000)
+    p.add_argument("--seeds", type=int, default=2)
+    p.add_argument("--envs", type=int, default=16, help="paper preset: 16")
+    p.add_argument("--eval-every", type=int, default=20_000)
+    p.add_argument("--episodes", type=int, default=4)
+    p.add_argument("--out", default=None)
+    args = p.parse_args(argv)
+
+    env = gj.make_env(args.env)
+    base = gj.load_config("guitar", env=args.env, preset="paper").sac  # the paper's SAC, gSDE as set there
+    runs = [train(env, dataclasses.replace(base, gsde=g), args.envs, args.seeds, args.steps, args.eval_every,
+                  args.episodes) for g in (False, True)]
+    result = {"benchmark": "gsde_learning", "env": args.env, "date": time.strftime("%Y-%m-%d"),
+              "machine": platform.processor() or platform.machine(), "num_envs": args.envs, "seeds": args.seeds,
+              "sac": dataclasses.asdict(dataclasses.replace(base, gsde=None)), "runs": runs}
+    for r in runs:
+        last = r["curve"][-1]
+        print(f"gsde={r['gsde']}: mean return {np.mean(last['returns']):.1f} at {last['env_steps']:,} env steps; "
+              f"{r['train_wall_s']:.0f} s")
+    out = Path(args.out or Path(__file__).parent / "results" / f"gsde_learning-{args.env}.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
