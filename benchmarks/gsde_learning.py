@@ -37,7 +37,7 @@ def train(env, cfg: sac.SACConfig, num_envs: int, seeds: int, steps: int, eval_e
     ev = jax.jit(jax.vmap(lambda p, k: evaluate(p, k)["eval/return"]))
     states = jax.jit(jax.vmap(agent.init))(jax.random.split(jax.random.key(0), seeds))
     curve, wall = [], 0.0
-    while int(states.env_steps[0]) < steps:
+    for _ in range(max(1, round(steps / (calls * per_call)))):
         t = time.perf_counter()
         states = jax.block_until_ready(chunk(states))
         wall += time.perf_counter() - t
