@@ -56,8 +56,10 @@ def _host(x):
 
 
 def _summarise(metrics: dict) -> dict:
-    """Chunk metrics [iterations, seeds] -> scalars (nan-means), keeping per-seed eval returns."""
-    return {k: float(np.nanmean(np.asarray(v))) for k, v in metrics.items()}
+    """Chunk metrics [iterations, seeds] -> scalars (nan-means; NaN where all are NaN, e.g. SAC's
+    losses before learning_starts)."""
+    nanmean = lambda v: float(np.nanmean(v)) if np.any(np.isfinite(v)) else float("nan")
+    return {k: nanmean(np.asarray(v, np.float64)) for k, v in metrics.items()}
 
 
 def run_bc(cfg: Config, exp, run_dir: Path, key) -> dict:
@@ -87,12 +89,20 @@ _MAY_BE_NAN = ("train/episode_return", "train/episode_length")
 def check_finite(metrics: dict, params, first_iteration: int, ckpt_dir: Path) -> None:
     """Stops the run, naming the quantity and the outer iteration, instead of training on NaNs."""
     bad = None
+    # SAC's update metrics are NaN placeholders until its first gradient step (learning_starts
+    # can outlast the first outer iterations: the paper's 10,000 env steps = one disc_every).
+    grad_steps = metrics.get("train/grad_steps")
     for k, v in metrics.items():
         v = np.asarray(v)
         if k in _MAY_BE_NAN or not np.issubdtype(v.dtype, np.floating) or np.all(np.isfinite(v)):
             continue
+        finite = np.isfinite(v)
+        if grad_steps is not None and k.startswith("train/"):
+            finite = finite | (np.asarray(grad_steps) == 0).reshape(finite.shape)
         # v: [iterations, seeds]; the first iteration where any seed went non-finite.
-        it = int(np.argmax(~np.all(np.isfinite(v.reshape(v.shape[0], -1)), axis=1)))
+        if np.all(finite):
+            continue
+        it = int(np.argmax(~np.all(finite.reshape(v.shape[0], -1), axis=1)))
         if bad is None or it < bad[1]:
             bad = (k, it)
     if bad is None:

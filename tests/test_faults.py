@@ -250,6 +250,24 @@ def test_check_finite_names_the_key_the_iteration_and_the_last_checkpoint(tmp_pa
         run_lib.check_finite(ok, {"w": np.array([1.0, np.inf])}, 8, tmp_path / "checkpoints")
 
 
+def test_sac_placeholders_before_learning_starts_are_not_a_fault(tmp_path):
+    # SAC reports NaN update metrics until its first gradient step; with the paper's settings
+    # (learning_starts = disc_every = 10,000) the whole first outer iteration is such.
+    params = {"w": np.ones((2, 3), np.float32)}
+    m = {"train/critic_loss": np.full((3, 2), np.nan, np.float32), "disc/loss": np.zeros((3, 2), np.float32),
+         "train/grad_steps": np.zeros((3, 2), np.float32)}
+    m["train/critic_loss"][2] = 1.0
+    m["train/grad_steps"][2] = 64.0
+    run_lib.check_finite(m, params, 0, tmp_path)
+    m["train/critic_loss"][2, 1] = np.nan  # after updates began: a real fault
+    with pytest.raises(run_lib.NonFiniteError, match="train/critic_loss.*at outer iteration 3"):
+        run_lib.check_finite(m, params, 0, tmp_path)
+    m["train/critic_loss"][2, 1] = 1.0
+    m["disc/loss"][0, 0] = np.nan  # the exemption is only for the solver's placeholders
+    with pytest.raises(run_lib.NonFiniteError, match="disc/loss.*at outer iteration 1"):
+        run_lib.check_finite(m, params, 0, tmp_path)
+
+
 def test_diverging_run_stops_naming_the_iteration_and_keeps_its_checkpoint(uninterrupted, tmp_path, monkeypatch,
                                                                            in_process_main, capsys):
     """The discriminator's weights blow up (x1e30) before the second evaluation chunk: the real

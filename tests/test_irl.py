@@ -161,3 +161,21 @@ def test_filter_on_another_body_is_refused():
     cfg = load_config("filter", "ant_long_legs", "cpu")
     with pytest.raises(ConfigError, match="cannot be reset into another body"):
         build_resets(cfg, gj.make_env("ant_long_legs"), Fake(), None, jax.random.key(0))
+
+
+def test_paper_preset_sac_runs_through_its_warm_up(tmp_path, pointmass_data):
+    """The paper preset's SAC (with gSDE) end to end, scaled down: its first outer iteration ends
+    before learning_starts, when SAC's update metrics are NaN placeholders; the run must go on
+    (it stopped there with a false NaN error), learn and finish."""
+    small = {"num_envs": 4, "disc_every": 1_024, "eval_every": 2_048, "eval_episodes": 4, "total_env_steps": 6_144,
+             "disc.batch_size": 256, "bc.steps": 500, "sac.buffer_size": 8_192, "sac.batch_size": 64,
+             "sac.train_freq": 4, "sac.grad_steps": 16, "sac.learning_starts": 2_560, "sac.hidden": [32, 32]}
+    cfg = load_config("guitar", "pointmass", "paper", small)
+    assert cfg.solver == "sac" and cfg.sac.gsde
+    (tmp_path / "config.json").write_text(cfg.to_json())
+    summary = run_lib.train(cfg, tmp_path, progress=False)
+    assert summary["finished"]
+    rows = _metrics(tmp_path)
+    assert len(rows) == 3
+    assert not np.isfinite(rows[0]["train/critic_loss"])  # the first evaluation comes before learning_starts
+    assert all(np.isfinite(r["train/critic_loss"]) and r["train/grad_steps"] > 0 for r in rows[1:])

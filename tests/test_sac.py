@@ -59,6 +59,7 @@ def test_sac_learns_pointmass_and_swaps_reward_params(setup):
     assert after > -30.0 and after > 0.3 * rand, (rand, before, after)
     # The first update comes in the step that brings env_steps to learning_starts.
     assert int(state.learner.grad_steps) == (240 - CFG.learning_starts // (CFG.train_freq * NUM_ENVS) + 1) * CFG.grad_steps
+    assert int(metrics["train/grad_steps"]) == int(state.learner.grad_steps)  # lets a NaN check skip placeholders
 
     # Relabelling uses state.reward_params at every gradient step; new values do not retrace.
     traces = TRACES["reward_fn"]

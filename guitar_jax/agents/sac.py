@@ -392,7 +392,10 @@ def make(cfg: SACConfig, env, reward_fn: RewardFn | None = None, reward_params: 
             return learner, jax.tree_util.tree_map(lambda s: jnp.full(s.shape, jnp.nan, s.dtype), shapes)
 
         learner, metrics = jax.lax.cond(env_steps >= cfg.learning_starts, learn, skip, learner)
-        metrics = {**metrics, **ep_metrics, "train/env_steps": env_steps, "train/buffer_size": buffer.size}
+        # Before learning_starts the update metrics are NaN placeholders; train/grad_steps (0 until
+        # the first update) tells a NaN check which NaNs are real.
+        metrics = {**metrics, **ep_metrics, "train/env_steps": env_steps, "train/buffer_size": buffer.size,
+                   "train/grad_steps": learner.grad_steps}
         new = state.replace(learner=learner, env_state=env_state, replay=buffer, key=key, env_steps=env_steps)
         return new, metrics
 
