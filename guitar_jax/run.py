@@ -94,14 +94,14 @@ def check_finite(metrics: dict, params, first_iteration: int, ckpt_dir: Path) ->
     grad_steps = metrics.get("train/grad_steps")
     for k, v in metrics.items():
         v = np.asarray(v)
-        if k in _MAY_BE_NAN or not np.issubdtype(v.dtype, np.floating) or np.all(np.isfinite(v)):
+        if k in _MAY_BE_NAN or not np.issubdtype(v.dtype, np.floating):
             continue
         finite = np.isfinite(v)
         if grad_steps is not None and k.startswith("train/"):
             finite = finite | (np.asarray(grad_steps) == 0).reshape(finite.shape)
-        # v: [iterations, seeds]; the first iteration where any seed went non-finite.
         if np.all(finite):
             continue
+        # v: [iterations, seeds]; the first iteration where any seed went non-finite.
         it = int(np.argmax(~np.all(finite.reshape(v.shape[0], -1), axis=1)))
         if bad is None or it < bad[1]:
             bad = (k, it)

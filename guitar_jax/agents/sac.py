@@ -356,13 +356,13 @@ def make(cfg: SACConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         if cfg.gsde:  # one noise matrix per env, held for this call's train_freq steps
             key, k_noise = jax.random.split(key)
             noise = network.exploration_matrices(policy, k_noise, num_envs)
+            policy_action = lambda obs, k: network.sample_with(policy, obs, noise)
+        else:
+            policy_action = lambda obs, k: network.sample(policy, obs, k)[0]
 
         def one(env_state, k):
             k_pi, k_rand = jax.random.split(k)
-            if cfg.gsde:
-                a_pi = network.sample_with(policy, env_state.obs, noise)
-            else:
-                a_pi = network.sample(policy, env_state.obs, k_pi)[0]
+            a_pi = policy_action(env_state.obs, k_pi)
             a_rand = jax.random.uniform(k_rand, a_pi.shape, minval=-1.0, maxval=1.0)
             action = jnp.where(explore, a_rand, a_pi)
             nxt = env.step(env_state, action)
