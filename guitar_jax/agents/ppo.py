@@ -117,7 +117,9 @@ class Rollout:
 
 class Agent(NamedTuple):
     """init(key) -> PPOState; step(state) -> (state, metrics); network: the PolicyNetwork;
-    policy(state) -> PolicyParams."""
+    policy(state) -> PolicyParams.
+    init comes jitted (it composes with vmap and an outer jit): run eagerly, the MJX reset
+    dispatches op by op, 4x slower than its compile."""
 
     init: Callable[[jax.Array], PPOState]
     step: Callable[[PPOState], tuple[PPOState, dict]]
@@ -293,4 +295,4 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         )
         return new, metrics
 
-    return Agent(init=init, step=step, network=network, policy=lambda s: s.policy, config=cfg)
+    return Agent(init=jax.jit(init), step=step, network=network, policy=lambda s: s.policy, config=cfg)

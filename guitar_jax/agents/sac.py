@@ -141,7 +141,9 @@ class Learning(NamedTuple):
 
 class Agent(NamedTuple):
     """init(key) -> SACState; step(state) -> (state, metrics); network: the PolicyNetwork;
-    policy(state) -> PolicyParams; learning: the env-free gradient-step half."""
+    policy(state) -> PolicyParams; learning: the env-free gradient-step half.
+    init comes jitted (it composes with vmap and an outer jit): run eagerly, the MJX reset
+    dispatches op by op, 4x slower than its compile."""
 
     init: Callable[[jax.Array], SACState]
     step: Callable[[SACState], tuple[SACState, dict]]
@@ -400,5 +402,5 @@ def make(cfg: SACConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         return new, metrics
 
     return Agent(
-        init=init, step=step, network=network, policy=lambda s: s.learner.policy, learning=learning, config=cfg
+        init=jax.jit(init), step=step, network=network, policy=lambda s: s.learner.policy, learning=learning, config=cfg
     )

@@ -46,7 +46,9 @@ class IRLState:
 
 
 class IRL(NamedTuple):
-    """init(key) -> IRLState; step(state) -> (state, metrics); policy(state) -> PolicyParams."""
+    """init(key) -> IRLState; step(state) -> (state, metrics); policy(state) -> PolicyParams.
+    init comes jitted (it composes with vmap and an outer jit): run eagerly, the MJX reset
+    dispatches op by op, 4x slower than its compile."""
 
     init: Callable[[jax.Array], IRLState]
     step: Callable[[IRLState], tuple[IRLState, dict]]
@@ -137,5 +139,5 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
                             iteration=state.iteration + 1)
         return new, metrics
 
-    return IRL(init=init, step=step, policy=lambda s: agent.policy(s.solver), network=agent.network,
+    return IRL(init=jax.jit(init), step=step, policy=lambda s: agent.policy(s.solver), network=agent.network,
                env_steps_per_iteration=per_iteration, iterations=iterations)
