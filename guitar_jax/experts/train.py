@@ -54,15 +54,20 @@ def build_agent(recipe: Recipe, seed: int):
 
 
 def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: float | None = None,
-          log_every: int = 10, log=print) -> tuple:
+          log_every: int = 10, log=print, num_envs: int | None = None) -> tuple:
     """Trains recipe `name`; returns (network, policy params, provenance dict).
 
     Stops at `env_steps` (default the recipe's) or once `time_budget` seconds of training have
-    passed, whichever comes first; the provenance says which.
+    passed, whichever comes first; the provenance says which. `num_envs` overrides the recipe's
+    env batch (the GPU recipes' 2048-4096 envs are too many for a CPU).
     """
     recipe = get_recipe(name)
     if env_steps is not None:
         recipe = dataclasses.replace(recipe, env_steps=int(env_steps))
+    if num_envs is not None:
+        if num_envs <= 0:
+            raise ValueError(f"--num-envs must be > 0, got {num_envs}")
+        recipe = dataclasses.replace(recipe, num_envs=int(num_envs))
     agent, env = build_agent(recipe, seed)
     per_step = agent.config.num_unrolls * agent.config.unroll_length * recipe.num_envs
     n_steps = max(1, recipe.env_steps // per_step)
@@ -133,12 +138,14 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, default=None, help="env steps (default: the recipe's)")
     p.add_argument("--time-budget", type=float, default=None, help="seconds per policy, compile included")
+    p.add_argument("--num-envs", type=int, default=None, help="env batch (default: the recipe's; fewer on a CPU)")
     p.add_argument("--out", type=Path, default=PARAMS_DIR, help=f"folder for <name>.msgpack/.json (default {PARAMS_DIR})")
     args = p.parse_args(argv)
     for name in args.names:
         get_recipe(name)  # fail on a bad name before any training
     for name in args.names:
-        network, params, prov = train(name, args.seed, args.steps, args.time_budget, log=lambda m: print(m, flush=True))
+        network, params, prov = train(name, args.seed, args.steps, args.time_budget,
+                                      log=lambda m: print(m, flush=True), num_envs=args.num_envs)
         print(f"wrote {save(args.out, network, params, prov)}", flush=True)
     return 0
 
