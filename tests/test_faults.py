@@ -214,6 +214,28 @@ def test_same_seed_and_config_give_identical_metrics_in_process(uninterrupted, k
     assert comparable(second) == comparable(first)
 
 
+def test_stop_then_resume_in_process_equals_uninterrupted(uninterrupted, tmp_path):
+    """run.train stopped after its first evaluation, then `--resume`d, writes the uninterrupted
+    run's metrics and every run-folder file."""
+    cfg, whole = uninterrupted
+    parts = tmp_path / "parts"
+    parts.mkdir()
+    (parts / "config.json").write_text(cfg.to_json())
+    run_lib.train(cfg, parts, stop_after=1, progress=False)
+    assert len(rows(parts)) == 1
+    resumed_cfg, run_dir = run_lib.resolve(run_lib.parse_args(["--resume", str(parts)]))
+    assert resumed_cfg == cfg and run_dir == parts
+    assert run_lib.train(resumed_cfg, parts, progress=False)["finished"]
+    a, b = comparable(whole), comparable(parts)
+    assert len(a) == len(b) == 3
+    for ra, rb in zip(a, b):
+        assert ra.keys() == rb.keys()
+        for k in ra:
+            np.testing.assert_allclose(ra[k], rb[k], rtol=1e-5, atol=1e-6, err_msg=k)
+    for name in ("summary.json", "curves.png", "references.json", "config.json"):
+        assert (parts / name).is_file()
+
+
 # ------------------------------------------------------------------------------------ kill during save
 
 

@@ -92,37 +92,6 @@ def _metrics(run_dir):
     return [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
 
 
-def _comparable(rows):
-    return [{k: v for k, v in r.items() if not k.startswith("time/")} for r in rows]
-
-
-def test_resume_gives_the_metrics_of_an_uninterrupted_run(tmp_path, pointmass_data):
-    cfg = small_config("mm", steps=61_440)
-    whole = tmp_path / "whole"
-    whole.mkdir()
-    (whole / "config.json").write_text(cfg.to_json())
-    run_lib.train(cfg, whole, progress=False)
-
-    parts = tmp_path / "parts"
-    parts.mkdir()
-    (parts / "config.json").write_text(cfg.to_json())
-    run_lib.train(cfg, parts, stop_after=1, progress=False)
-    assert len(_metrics(parts)) == 1
-    args = run_lib.parse_args(["--resume", str(parts)])
-    resumed_cfg, run_dir = run_lib.resolve(args)
-    assert resumed_cfg == cfg and run_dir == parts
-    summary = run_lib.train(resumed_cfg, parts, progress=False)
-    assert summary["finished"]
-    a, b = _comparable(_metrics(whole)), _comparable(_metrics(parts))
-    assert len(a) == len(b) == 3
-    for ra, rb in zip(a, b):
-        assert ra.keys() == rb.keys()
-        for k in ra:
-            np.testing.assert_allclose(ra[k], rb[k], rtol=1e-5, atol=1e-6, err_msg=k)
-    for name in ("summary.json", "curves.png", "references.json", "config.json"):
-        assert (parts / name).is_file()
-
-
 def test_resume_with_another_config_says_what_differs(tmp_path):
     cfg = small_config("mm")
     (tmp_path / "config.json").write_text(cfg.to_json())
