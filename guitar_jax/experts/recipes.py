@@ -17,7 +17,8 @@ from guitar_jax.agents.ppo import PPOConfig
 class Recipe:
     """env: variant trained on; env_steps: budget; num_envs: batch of the TrainEnv;
     ppo: PPOConfig; shaping_scale: Phi = -scale * geodesic distance (mazes, else None);
-    path_start_alpha: probability of a reset to a random point of the start-goal path (mazes);
+    shaping_gamma: discount of the shaping term (1.0: reward = progress along the geodesic, see
+    experts/shaping.py for why not the solver's gamma); path_start_alpha: probability of a reset to a random point of the start-goal path (mazes);
     eval_episodes: episodes of the final evaluation."""
 
     env: str
@@ -25,6 +26,7 @@ class Recipe:
     num_envs: int
     ppo: PPOConfig
     shaping_scale: float | None = None
+    shaping_gamma: float = 1.0
     path_start_alpha: float = 0.0
     eval_episodes: int = 64
 

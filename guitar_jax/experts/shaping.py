@@ -6,8 +6,18 @@ potential (Ng, Harada and Russell 1999),
 
     r'(s, a, s') = r(s, a, s') + gamma * Phi(s') - Phi(s),    Phi(terminal) = 0,
 
-leaves the optimal policies unchanged. Here Phi(s) = -scale * d(s), with d the geodesic distance
-(metres) from the torso (x, y) to the goal through the free cells of the maze map:
+leaves the optimal policies unchanged when its gamma is the solver's. That choice does not help
+here, though: with the solver's gamma, Q'(s, a) = Q(s, a) - Phi(s), so the shaped advantages equal
+the unshaped ones exactly (standing still at distance d earns (1 - gamma) * scale * d a step, which
+cancels the approach bonus) and PPO learns from the discounted sparse reward alone
+(0.99^300 = 0.05 for a goal 300 steps away). Measured on an H200 (2026-12-14, 20M env
+steps, 4096 envs, gamma 0.99 in both): success 0.00 on all three maze recipes, the training return
+falling from 0.45 to 0.15. So the recipes use gamma = 1 in the shaping term: the reward is then
+scale * (d(s) - d(s')), progress along the geodesic, and the shaped return
+scale * d(s_0) - (1 - gamma) * scale * sum_t gamma^t d(s_t+1) (the solver's gamma) prefers
+policies that get close to the goal soonest, the same goal as the sparse reward's.
+Here Phi(s) = -scale * d(s), with d the geodesic distance (metres) from the torso (x, y) to the
+goal through the free cells of the maze map:
 
     d(p) = |p - target(cell(p))| + offset(cell(p))
 

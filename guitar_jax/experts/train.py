@@ -43,7 +43,7 @@ def build_agent(recipe: Recipe, seed: int):
 
         if env.spec.maze is None:
             raise ValueError(f"recipe for '{recipe.env}' asks for maze shaping but the env has no maze")
-        reward_fn, reward_params, _ = make_maze_shaping(env.spec.maze, recipe.shaping_scale, recipe.ppo.gamma)
+        reward_fn, reward_params, _ = make_maze_shaping(env.spec.maze, recipe.shaping_scale, recipe.shaping_gamma)
         if recipe.path_start_alpha > 0:
             qpos, qvel = path_starts(env, 65_536, seed)
             resets = ResetBuffer.create(env, qpos, qvel)
