@@ -42,10 +42,13 @@ RECIPES: dict[str, Recipe] = {
     # The small CPU task of the tests and the CPU demo (trains in under a minute on 2 cores).
     "pointmass": Recipe("pointmass", 2_000_000, 64, _POINTMASS_PPO),
     # Experts on the default bodies, and the realizable policies pi* on the modified bodies.
-    "ant": Recipe("ant", 60_000_000, 4096, _ANT_PPO),
-    "ant_long_legs": Recipe("ant_long_legs", 60_000_000, 4096, _ANT_PPO),
-    "humanoid": Recipe("humanoid", 80_000_000, 2048, _HUMANOID_PPO),
-    "humanoid_long_thigh": Recipe("humanoid_long_thigh", 80_000_000, 2048, _HUMANOID_PPO),
+    # Budgets: the shipped policies (2026-12-14, H200) had 62M (ant) and 75-82M (humanoid) steps,
+    # still improving, and a third of their episodes end in a fall before step 1000; 150M is
+    # ~175 s (ant, 860k steps/s) and ~425 s (humanoid, 355k steps/s) on an H200.
+    "ant": Recipe("ant", 150_000_000, 4096, _ANT_PPO),
+    "ant_long_legs": Recipe("ant_long_legs", 150_000_000, 4096, _ANT_PPO),
+    "humanoid": Recipe("humanoid", 150_000_000, 2048, _HUMANOID_PPO),
+    "humanoid_long_thigh": Recipe("humanoid_long_thigh", 150_000_000, 2048, _HUMANOID_PPO),
     # Maze experts (success >= 90% wanted), shaped, with exploring starts.
     "antmaze_umaze": Recipe("antmaze_umaze", 80_000_000, 4096, _MAZE_PPO, shaping_scale=1.0, path_start_alpha=0.5),
     "antmaze_block_expert": Recipe("antmaze_block_expert", 80_000_000, 4096, _MAZE_PPO, shaping_scale=1.0,
