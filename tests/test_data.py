@@ -319,8 +319,9 @@ def test_policy_names_and_settings(pm, tmp_path, monkeypatch):
     with pytest.raises(FileNotFoundError, match="Shipped experts") as err:
         collect_mod.load_named_policy("no_such_expert")
     assert "random" in str(err.value) and "save_policy" in str(err.value)
-    if "humanoid" not in collect_mod.shipped_policies():  # a recipe not trained yet: the command to train it
-        with pytest.raises(FileNotFoundError, match=r"python -m guitar_jax\.experts\.train humanoid`"):
+    with monkeypatch.context() as m:  # a recipe whose policy is not shipped: the command to train it
+        m.setattr(collect_mod, "EXPERTS_DIR", tmp_path / "no_params")
+        with pytest.raises(FileNotFoundError, match=r"none yet.*python -m guitar_jax\.experts\.train humanoid`"):
             collect_mod.load_named_policy("humanoid")
     with pytest.raises(ValueError, match="ant_finite_offline"):
         settings.get_dataset("no_such_setting")
