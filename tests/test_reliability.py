@@ -314,7 +314,9 @@ def test_truncated_checkpoint_prints_only_the_error_line(tmp_path):
     assert last.startswith(f"error: checkpoint {tmp_path / 'step_000000040'} cannot be restored into this run's "
                            "state"), proc.stderr[-3000:]
     assert "Event loop is closed" not in before, before[-3000:]
-    assert before.startswith("Exception ignored in: <function Loud.__del__") and "ValueError: still reported" in before
+    # Shown as "Exception ignored in: <function Loud.__del__ ..." or, seen once on a loaded machine
+    # (2026-12-14), through asyncio's "Task exception was never retrieved" log: either way it is shown.
+    assert "ValueError: still reported" in before and 'in __del__' in before, before[-3000:]
 
 
 def test_checkpoint_of_another_config_is_refused(tmp_path):
