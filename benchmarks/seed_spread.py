@@ -7,7 +7,9 @@ Per seed: final deterministic return (32 episodes, the test's evaluation key), t
 episodes of the largest and the last distance of the point from the origin (a learner that runs
 away shows here), and every 4th outer iteration's disc/loss, expert_f and learner_f. Not a timing
 benchmark: it measures whether tests/test_irl.py's threshold (-56.7) holds beyond seed 0. Figures
-of 2026-12-14 are in the session-6 closing note (3 of 6 seeds pass at the default config).
+of 2026-12-14: with f seeing the absolute position, 3 of 6 seeds passed (two ran away, max|q| 21-25);
+with the pointmass default since then (f on velocity and goal offset, configs/envs.toml) all 6 pass:
+-20.2, -24.0, -28.2, -22.7, -25.6, -55.6, max|q| <= 0.92 (172 s on the 2-core Xeon).
 """
 
 import json

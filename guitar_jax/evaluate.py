@@ -26,9 +26,10 @@ def make_evaluator(env, network: PolicyNetwork | None, num_episodes: int, determ
     def evaluate(params, key):
         k_reset, k_run = jax.random.split(key)
         state = jax.vmap(env.reset)(jax.random.split(k_reset, num_episodes))
+        x_start = state.pipeline_state.qpos[:, 0]
 
         def body(carry, k):
-            state, alive, ret, length, success = carry
+            state, alive, ret, length, success, x_end = carry
             if network is None:
                 action = jax.random.uniform(k, (num_episodes, env.action_size), minval=-1.0, maxval=1.0)
             elif deterministic:
@@ -39,14 +40,16 @@ def make_evaluator(env, network: PolicyNetwork | None, num_episodes: int, determ
             ret = ret + alive * state.reward
             length = length + alive
             success = jnp.maximum(success, alive * state.metrics.get("success", jnp.zeros_like(ret)))
+            x_end = jnp.where(alive > 0, state.pipeline_state.qpos[:, 0], x_end)
             alive = alive * (1.0 - state.done)
-            return (state, alive, ret, length, success), None
+            return (state, alive, ret, length, success, x_end), None
 
         zeros = jnp.zeros(num_episodes)
-        init = (state, jnp.ones(num_episodes), zeros, zeros, zeros)
-        (_, _, ret, length, success), _ = jax.lax.scan(body, init, jax.random.split(k_run, horizon))
+        init = (state, jnp.ones(num_episodes), zeros, zeros, zeros, x_start)
+        (_, _, ret, length, success, x_end), _ = jax.lax.scan(body, init, jax.random.split(k_run, horizon))
         return {"eval/return": jnp.mean(ret), "eval/return_std": jnp.std(ret), "eval/returns": ret,
-                "eval/episode_length": jnp.mean(length), "eval/success": jnp.mean(success)}
+                "eval/episode_length": jnp.mean(length), "eval/lengths": length,
+                "eval/success": jnp.mean(success), "eval/successes": success, "eval/x_distances": x_end - x_start}
 
     return jax.jit(evaluate)
 

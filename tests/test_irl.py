@@ -43,10 +43,9 @@ def test_guitar_learns_pointmass_past_threshold(pointmass_data, references):
     """GUITAR (PPO, offline resets) from 100 expert episodes: more than 70% of the way from random
     to expert in ground-truth return after 200k env steps (the reward is never seen).
 
-    One seed, and its outcome hangs on float rounding: seeds 0-5 vmapped (2026-12-14) gave
-    -36.0, -38.5, -56.9, -156.8, -971.3, -150.1 (threshold -56.7); seed 0 alone gives -80.6 when
-    XLA's LLVM optimisation level is 0. Three of six seeds pass; one diverges (f separates the
-    learner, reward -f ~ -60 per step). Making this small setting seed-robust is open work."""
+    One seed. With f on the velocity and goal offset (configs/envs.toml, [pointmass.disc]) seeds 0-5
+    vmapped (benchmarks/seed_spread.py, 2026-12-14) gave -20.2, -24.0, -28.2, -22.7, -25.6, -55.6
+    against the threshold -56.7; with the absolute position in f's view three of six ran away."""
     expert, offline = pointmass_data
     env = gj.make_env("pointmass")
     cfg = small_config("guitar")

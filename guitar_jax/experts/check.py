@@ -12,11 +12,9 @@ floats, so a balance task can fall here where it stood there: this shows whether
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from guitar_jax.data import load_named_policy
@@ -24,39 +22,13 @@ from guitar_jax.envs import make_env
 from guitar_jax.evaluate import make_evaluator
 
 
-@functools.lru_cache(maxsize=8)
-def _rollout_fn(env, network, num_episodes: int):
-    """jitted (params, key) -> per-episode (return, length, x distance, success)."""
-
-    def run(params, key):
-        k_reset, k_run = jax.random.split(key)
-        state = jax.vmap(env.reset)(jax.random.split(k_reset, num_episodes))
-        x0 = state.pipeline_state.qpos[:, 0]
-
-        def body(carry, _):
-            state, alive, ret, length, x_end, success = carry
-            state = jax.vmap(env.step)(state, network.mode(params, state.obs))
-            ret = ret + alive * state.reward
-            length = length + alive
-            x_end = jnp.where(alive > 0, state.pipeline_state.qpos[:, 0], x_end)
-            success = jnp.maximum(success, alive * state.metrics.get("success", jnp.zeros_like(ret)))
-            alive = alive * (1.0 - state.done)
-            return (state, alive, ret, length, x_end, success), None
-
-        zeros = jnp.zeros(num_episodes)
-        init = (state, jnp.ones(num_episodes), zeros, zeros, x0, zeros)
-        (_, _, ret, length, x_end, success), _ = jax.lax.scan(body, init, None, length=env.episode_length)
-        return ret, length, x_end - x0, success
-
-    return jax.jit(run)
-
-
 def check(name: str, episodes: int = 32, seed: int = 0) -> dict:
     """Evaluation figures of shipped policy `name` on the env its provenance names."""
     policy = load_named_policy(name)
     env = make_env(policy.meta.get("env", name))
     key = jax.random.key(seed)
-    ret, length, dx, success = map(np.asarray, _rollout_fn(env, policy.network, episodes)(policy.params, key))
+    ev = jax.device_get(make_evaluator(env, policy.network, episodes)(policy.params, key))
+    ret, length, dx, success = (np.asarray(ev[f"eval/{k}"]) for k in ("returns", "lengths", "x_distances", "successes"))
     random_return = float(make_evaluator(env, None, episodes)(None, key)["eval/return"])
     return {
         "name": name, "env": env.name, "device": f"{jax.devices()[0].platform}", "episodes": episodes,
