@@ -5,8 +5,10 @@
 #   vs_brax_ppo:  ours vs Brax ppo.train on our Ant, 3 seeds, same budget (issue 3's GPU comparison)
 #   ttt:          wall-clock of GUITAR (PPO, 4096 envs) to 90% of pi* on ant_long_legs (needs the
 #                 shipped ant and ant_long_legs policies)
-#   paper:        the main job with the paper's hyperparameters (`--preset paper`, SAC) on
-#                 humanoid_long_thigh; its run folder comes back under $OUT/runs
+#   paper:        the main job with the paper's hyperparameters (`--preset paper`, SAC, 5 seeds) on
+#                 humanoid_long_thigh for $PAPER_STEPS env steps per seed (default 200k of the
+#                 preset's 1M, to fit one 10-minute device call); its run folder comes back under
+#                 $OUT/runs (PAPER_STEPS=1000000 for the full budget, which needs a longer call)
 set -u
 what=${1:?suite, vs_brax_ppo, ttt or paper}; limit=${2:-560}
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT/results"
@@ -20,7 +22,7 @@ case $what in
   ttt) cmd=(python3 -u benchmarks/time_to_target.py --frac 0.9 -- --env ant_long_legs --algo guitar --preset paper
             --set solver=ppo --set num_envs=4096 --set disc_every=1000000 --set eval_every=5000000
             --steps 100000000 --seeds 1 --out /tmp/runs) ;;
-  paper) cmd=(python3 -u -m guitar_jax.run --env humanoid_long_thigh --preset paper --steps 1000000
+  paper) cmd=(python3 -u -m guitar_jax.run --env humanoid_long_thigh --preset paper --steps "${PAPER_STEPS:-200000}"
               --out "$OUT/runs") ;;
   *) echo "unknown: $what"; exit 2 ;;
 esac
