@@ -5,8 +5,8 @@ SB3 SAC with the paper's hyperparameters (configs/presets/paper.toml [sac]: buff
 10,000) on `num_envs` = 16 envs in a DummyVecEnv (paper.toml's num_envs), so 4 x 16 = 64
 transitions per 64 gradient steps: update-to-data ratio 1. Throughput is counted over
 `timed_steps` env steps after learning_starts, from the second training call on (the first
-builds torch's kernels), by a callback's clock. Without gSDE and with Adam (not optimistic), as
-our SAC. Needs the `bench` extra: pip install -e ".[bench]".
+builds torch's kernels), by a callback's clock. gSDE as paper.toml says (`use_sde`; Table 1: "gSDE on"), as our loop's
+SAC in the comparison; SB3's Adam is not optimistic (ours is, ~10% slower on 2 cores). Needs the `bench` extra: pip install -e ".[bench]".
 
     python benchmarks/sb3_ref.py [--env Ant-v5] [--timed-steps 1024] [--threads N]
 """
@@ -80,7 +80,8 @@ def measure(gym_id: str, timed_steps: int, threads: int | None = None, seed: int
     lr = (lambda progress: lr0 * progress) if sac.lr_schedule == "linear" else lr0
     model = SAC("MlpPolicy", venv, buffer_size=sac.buffer_size, batch_size=sac.batch_size, gamma=sac.gamma,
                 tau=sac.tau, train_freq=sac.train_freq, gradient_steps=sac.grad_steps, learning_rate=lr,
-                learning_starts=starts, policy_kwargs={"net_arch": list(sac.hidden)}, device="cpu", seed=seed,
+                learning_starts=starts, policy_kwargs={"net_arch": list(sac.hidden)}, use_sde=sac.gsde,
+                device="cpu", seed=seed,
                 verbose=0)
 
     class Clock(BaseCallback):
@@ -107,7 +108,7 @@ def measure(gym_id: str, timed_steps: int, threads: int | None = None, seed: int
     seconds = last[1] - first[1]
     prefill = next(m for m in clock.marks if m[0] >= starts)
     return {"gym_id": gym_id, "num_envs": num_envs, "train_freq": sac.train_freq, "grad_steps": sac.grad_steps,
-            "utd": sac.grad_steps / per_call, "learning_starts": starts, "timed_env_steps": steps,
+            "utd": sac.grad_steps / per_call, "use_sde": bool(sac.gsde), "learning_starts": starts, "timed_env_steps": steps,
             "env_steps_per_s": steps / seconds, "grad_steps_per_s": steps * sac.grad_steps / per_call / seconds,
             "random_phase_env_steps_per_s": prefill[0] / (prefill[1] - t0),
             "obs_size": int(venv.observation_space.shape[0]), "wall_s": wall, "torch": torch.__version__,
