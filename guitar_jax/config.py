@@ -116,7 +116,8 @@ def valid_keys(obj=None, prefix: str = "") -> list[str]:
 
 def _coerce(key: str, template: Any, value: Any, hint: Any) -> Any:
     """value (from TOML or a `--set` string) as the type of the field it replaces."""
-    if isinstance(value, str) and isinstance(template, str) and value.strip().startswith("[") and "tuple" in str(hint):
+    name_or_list = "tuple" in str(hint) and "str" in str(hint)  # e.g. disc.features, whatever its current value
+    if isinstance(value, str) and name_or_list and value.strip().startswith("["):
         # A field that is a name or a list (disc.features: "full" or obs indices such as [0]).
         try:
             value = json.loads(value.strip())

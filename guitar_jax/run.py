@@ -149,8 +149,13 @@ def _program(cfg: Config):
     return exp, algo, init, chunk, evaluator, per_eval
 
 
-def train(cfg: Config, run_dir: Path, *, stop_after: int | None = None, progress: bool = True) -> dict:
-    """Runs (or resumes) the IRL loop of cfg in run_dir; returns the summary."""
+def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progress: bool = True) -> dict:
+    """Runs (or resumes) the IRL loop of cfg in run_dir; returns the summary.
+
+    time_budget: seconds of wall-clock for this call. After each evaluation, if running the next
+    evaluation period (timed as the last one) would pass it, the run saves a checkpoint and stops
+    (summary: finished false, stopped_by "time_budget"); `--resume` continues it bit for bit.
+    """
     from guitar_jax.experiment import reference_returns
     from guitar_jax.plots import learning_curve
 
@@ -168,6 +173,7 @@ def train(cfg: Config, run_dir: Path, *, stop_after: int | None = None, progress
     if cfg.algo in ("bc", "bc_mix"):
         last = run_bc(cfg, exp, run_dir, k_init)
         evals, total_steps, n_evals = [last], 0, 1
+        stopped_by = "steps"
     else:
         n_evals = max(1, math.ceil(algo.iterations / per_eval))
         total_steps = n_evals * per_eval * algo.env_steps_per_iteration
@@ -185,9 +191,8 @@ def train(cfg: Config, run_dir: Path, *, stop_after: int | None = None, progress
         bar = tqdm(total=total_steps, initial=done_evals * per_eval * algo.env_steps_per_iteration,
                    unit="step", unit_scale=True, disable=not progress, dynamic_ncols=True,
                    desc=f"{cfg.algo} {cfg.env}")
+        stopped_by = "steps"
         for i in range(done_evals, n_evals):
-            if stop_after is not None and i >= stop_after:
-                break
             t0 = time.time()
             states, metrics = chunk(states)
             policies = jax.vmap(algo.policy)(states)
@@ -205,11 +210,16 @@ def train(cfg: Config, run_dir: Path, *, stop_after: int | None = None, progress
             evals.append(row)
             with open(run_dir / "metrics.jsonl", "a") as f:
                 f.write(json.dumps(row) + "\n")
-            if (i + 1) % cfg.checkpoint_every == 0 or i + 1 == n_evals:
+            out_of_time = (time_budget is not None and i + 1 < n_evals
+                           and time.time() - t_start + elapsed > time_budget)
+            if (i + 1) % cfg.checkpoint_every == 0 or i + 1 == n_evals or out_of_time:
                 checkpoint.save(ckpt_dir, i + 1, states)
             bar.update(per_eval * algo.env_steps_per_iteration)
             bar.set_postfix({"return": f"{row['eval/return']:.1f}", "disc": f"{row.get('disc/loss', float('nan')):.3f}",
                              "sps": f"{row['time/env_steps_per_s']:.0f}"})
+            if out_of_time:
+                stopped_by = "time_budget"
+                break
         bar.close()
         last = evals[-1] if evals else {}
 
@@ -218,7 +228,8 @@ def train(cfg: Config, run_dir: Path, *, stop_after: int | None = None, progress
     returns = last.get("eval/returns", [])
     summary = {
         "env": cfg.env, "algo": cfg.algo, "preset": cfg.preset, "solver": cfg.solver, "seeds": cfg.seeds,
-        "finished": bool(finished), "env_steps": last.get("train/env_steps", 0), "planned_env_steps": total_steps,
+        "finished": bool(finished), "stopped_by": "steps" if finished else stopped_by,
+        "env_steps": last.get("train/env_steps", 0), "planned_env_steps": total_steps,
         "learner_return_mean": last.get("eval/return"), "learner_return_iqm": iqm(returns) if returns else None,
         "learner_return_se": standard_error(returns) if returns else None, "learner_returns": returns,
         "learner_success": last.get("eval/success"),
@@ -244,6 +255,8 @@ def parse_args(argv):
     p.add_argument("--out", type=Path, default=Path("runs"), help="parent folder of run folders (default runs/)")
     p.add_argument("--list-keys", action="store_true", help="print every --set key and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (logs only)")
+    p.add_argument("--time-budget", type=float, metavar="SECONDS",
+                   help="stop with a checkpoint before this much wall-clock has passed (resume with --resume)")
     return p.parse_args(argv)
 
 
@@ -290,6 +303,8 @@ def main(argv=None) -> int:
             shutil.rmtree(made, ignore_errors=True)
 
     try:
+        if args.time_budget is not None and not args.time_budget > 0:
+            raise ConfigError(f"--time-budget must be a positive number of seconds, got {args.time_budget}")
         cfg, run_dir = resolve(args)
         if run_dir is None:
             run_dir = made = new_run_dir(args.out, cfg)
@@ -299,7 +314,7 @@ def main(argv=None) -> int:
             (run_dir / "metrics.jsonl").unlink()
         _enable_compile_cache()
         print(f"run folder: {run_dir}", flush=True)
-        summary = train(cfg, run_dir, progress=not args.no_progress)
+        summary = train(cfg, run_dir, time_budget=args.time_budget, progress=not args.no_progress)
     except (ConfigError, OSError, ValueError, NonFiniteError, checkpoint.CheckpointError) as err:
         message = str(err)
         if isinstance(err, OSError) and not isinstance(err, FileNotFoundError):
@@ -317,6 +332,9 @@ def main(argv=None) -> int:
         discard_unstarted()
         raise
     print(json.dumps(summary, indent=2))
+    if summary.get("stopped_by") == "time_budget":
+        print(f"stopped at the time budget after {summary['env_steps']:,} of {summary['planned_env_steps']:,} env "
+              f"steps per seed; continue with: python -m guitar_jax.run --resume {run_dir}", file=sys.stderr)
     return 0
 
 

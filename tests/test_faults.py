@@ -214,15 +214,16 @@ def test_same_seed_and_config_give_identical_metrics_in_process(uninterrupted, k
     assert comparable(second) == comparable(first)
 
 
-def test_stop_then_resume_in_process_equals_uninterrupted(uninterrupted, tmp_path):
-    """run.train stopped after its first evaluation, then `--resume`d, writes the uninterrupted
-    run's metrics and every run-folder file."""
+def test_time_budget_stop_then_resume_in_process_equals_uninterrupted(uninterrupted, tmp_path):
+    """run.train stopped by its time budget after its first evaluation (--time-budget), then
+    `--resume`d, writes the uninterrupted run's metrics and every run-folder file."""
     cfg, whole = uninterrupted
     parts = tmp_path / "parts"
     parts.mkdir()
     (parts / "config.json").write_text(cfg.to_json())
-    run_lib.train(cfg, parts, stop_after=1, progress=False)
-    assert len(rows(parts)) == 1
+    cut = run_lib.train(cfg, parts, time_budget=1e-6, progress=False)
+    assert (cut["finished"], cut["stopped_by"]) == (False, "time_budget")
+    assert len(rows(parts)) == 1 and checkpoints(parts) == ["step_000000001"]
     resumed_cfg, run_dir = run_lib.resolve(run_lib.parse_args(["--resume", str(parts)]))
     assert resumed_cfg == cfg and run_dir == parts
     assert run_lib.train(resumed_cfg, parts, progress=False)["finished"]

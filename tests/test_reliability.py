@@ -140,6 +140,11 @@ def test_learning_rates_must_be_positive_and_finite(cli):
     assert load_config("mm", "pointmass", "cpu", {"disc.lr": "1e30"}).disc.lr == 1e30  # finite: may diverge, is allowed
 
 
+def test_time_budget_must_be_positive(cli):
+    for value in ("0", "-5", "nan"):
+        refused(cli, *BASE, "--time-budget", value, expect="error: --time-budget must be a positive number of seconds")
+
+
 def test_value_of_the_wrong_type_is_refused(cli):
     refused(cli, *BASE, "--set", "num_envs=abc", expect="num_envs must be an integer, got 'abc'")
     refused(cli, *BASE, "--set", "num_envs=2.5", expect="num_envs must be an integer, got 2.5")

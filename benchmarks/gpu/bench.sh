@@ -6,9 +6,9 @@
 #   ttt:          wall-clock of GUITAR (PPO, 4096 envs) to 90% of pi* on ant_long_legs (needs the
 #                 shipped ant and ant_long_legs policies)
 #   paper:        the main job with the paper's hyperparameters (`--preset paper`, SAC, 5 seeds) on
-#                 humanoid_long_thigh for $PAPER_STEPS env steps per seed (default 200k of the
-#                 preset's 1M, to fit one 10-minute device call); its run folder comes back under
-#                 $OUT/runs (PAPER_STEPS=1000000 for the full budget, which needs a longer call)
+#                 humanoid_long_thigh, $PAPER_STEPS env steps per seed (default the preset's 1M),
+#                 stopped by --time-budget (limit - 60 s) with a checkpoint if not done; its run
+#                 folder comes back under $OUT/runs (carry it as runs/... and --resume it to go on)
 set -u
 what=${1:?suite, vs_brax_ppo, ttt or paper}; limit=${2:-560}
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT/results"
@@ -21,8 +21,9 @@ case $what in
   vs_brax_ppo) cmd=(python3 -u benchmarks/vs_brax.py --algos ppo --out "$OUT/results/vs_brax") ;;
   ttt) cmd=(python3 -u benchmarks/time_to_target.py --frac 0.9 -- --env ant_long_legs --algo guitar --preset paper
             --set solver=ppo --set num_envs=4096 --set disc_every=1000000 --set eval_every=5000000
-            --steps 100000000 --seeds 1 --out /tmp/runs) ;;
-  paper) cmd=(python3 -u -m guitar_jax.run --env humanoid_long_thigh --preset paper --steps "${PAPER_STEPS:-200000}"
+            --steps 100000000 --seeds 1 --time-budget $((limit - 60)) --out /tmp/runs) ;;
+  paper) cmd=(python3 -u -m guitar_jax.run --env humanoid_long_thigh --preset paper --steps "${PAPER_STEPS:-1000000}"
+              --time-budget $((limit - 60))
               --out "$OUT/runs") ;;
   *) echo "unknown: $what"; exit 2 ;;
 esac
