@@ -256,7 +256,8 @@ def parse_args(argv):
     p.add_argument("--list-keys", action="store_true", help="print every --set key and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (logs only)")
     p.add_argument("--time-budget", type=float, metavar="SECONDS",
-                   help="stop with a checkpoint before this much wall-clock has passed (resume with --resume)")
+                   help="wall-clock limit: after an evaluation, stop with a checkpoint if the next period "
+                        "(timed as the last) would pass it; resume with --resume")
     return p.parse_args(argv)
 
 
