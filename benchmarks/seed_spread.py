@@ -9,7 +9,7 @@ away shows here), and every 4th outer iteration's disc/loss, expert_f and learne
 benchmark: it measures whether tests/test_irl.py's threshold (-56.7) holds beyond seed 0. Figures
 of 2026-12-14: with f seeing the absolute position, 3 of 6 seeds passed (two ran away, max|q| 21-25);
 with the pointmass default since then (f on velocity and goal offset, configs/envs.toml) all 6 pass:
--20.2, -24.0, -28.2, -22.7, -25.6, -55.6, max|q| <= 0.92 (172 s on the 2-core Xeon).
+-19.2, -22.0, -28.4, -22.4, -27.4, -54.5, max|q| <= 0.92 (186 s on the 2-core Xeon).
 """
 
 import json
@@ -24,6 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import guitar_jax as gj  # noqa: E402
 from guitar_jax.data import get_dataset  # noqa: E402
+from guitar_jax.evaluate import make_evaluator  # noqa: E402
 from test_irl import small_config  # noqa: E402
 
 
@@ -40,19 +41,24 @@ def main(argv):
     states, metrics = run(keys)
     net = algo.network
 
+    evaluate = make_evaluator(env, net, 32)  # the test's evaluator: same episodes for key 1
+
     @jax.jit
-    def rollout(params, key):
-        s = jax.vmap(env.reset)(jax.random.split(key, 32))
+    def distances(params, key):
+        """Mean over the evaluator's episodes of the largest and the last |q| (runaways show here)."""
+        s = jax.vmap(env.reset)(jax.random.split(jax.random.split(key)[0], 32))
 
         def body(s, _):
             s = jax.vmap(env.step)(s, net.mode(params, s.obs))
-            return s, (s.reward, jnp.linalg.norm(s.pipeline_state.qpos, axis=-1))
+            return s, jnp.linalg.norm(s.pipeline_state.qpos, axis=-1)
 
-        _, (r, dist) = jax.lax.scan(body, s, None, length=env.episode_length)
-        return r.sum(0).mean(), dist.max(0).mean(), dist[-1].mean()
+        _, dist = jax.lax.scan(body, s, None, length=env.episode_length)
+        return dist.max(0).mean(), dist[-1].mean()
 
     for i in range(keys.shape[0]):
-        ret, dmax, dend = rollout(algo.policy(jax.tree.map(lambda x: x[i], states)), jax.random.key(1))
+        params = algo.policy(jax.tree.map(lambda x: x[i], states))
+        ret = evaluate(params, jax.random.key(1))["eval/return"]
+        dmax, dend = distances(params, jax.random.key(1))
         trace = {k: np.round(np.asarray(metrics[f"disc/{k}"][i, ::4]), 2) for k in ("loss", "expert_f", "learner_f")}
         print(f"seed {i}: return {float(ret):8.1f}  max|q| {float(dmax):6.2f}  end|q| {float(dend):6.2f}  {trace}")
     print(f"{extra} {steps} env steps: {time.time() - t:.0f} s")

@@ -170,10 +170,10 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
         references = reference_returns(exp, k_ref, with_bc=cfg.algo not in ("bc", "bc_mix"))
         ref_path.write_text(json.dumps(references, indent=2))
 
+    stopped_by = "steps"
     if cfg.algo in ("bc", "bc_mix"):
         last = run_bc(cfg, exp, run_dir, k_init)
         evals, total_steps, n_evals = [last], 0, 1
-        stopped_by = "steps"
     else:
         n_evals = max(1, math.ceil(algo.iterations / per_eval))
         total_steps = n_evals * per_eval * algo.env_steps_per_iteration
@@ -191,7 +191,6 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
         bar = tqdm(total=total_steps, initial=done_evals * per_eval * algo.env_steps_per_iteration,
                    unit="step", unit_scale=True, disable=not progress, dynamic_ncols=True,
                    desc=f"{cfg.algo} {cfg.env}")
-        stopped_by = "steps"
         for i in range(done_evals, n_evals):
             t0 = time.time()
             states, metrics = chunk(states)

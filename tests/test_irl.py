@@ -44,7 +44,7 @@ def test_guitar_learns_pointmass_past_threshold(pointmass_data, references):
     to expert in ground-truth return after 200k env steps (the reward is never seen).
 
     One seed. With f on the velocity and goal offset (configs/envs.toml, [pointmass.disc]) seeds 0-5
-    vmapped (benchmarks/seed_spread.py, 2026-12-14) gave -20.2, -24.0, -28.2, -22.7, -25.6, -55.6
+    vmapped (benchmarks/seed_spread.py, 2026-12-14) gave -19.2, -22.0, -28.4, -22.4, -27.4, -54.5
     against the threshold -56.7; with the absolute position in f's view three of six ran away."""
     expert, offline = pointmass_data
     env = gj.make_env("pointmass")
