@@ -107,3 +107,37 @@ def test_sac_with_gsde_learns_pointmass(gsde_agent):
     print(f"SAC+gSDE pointmass: random {rand:.1f}, trained {after:.1f} ({time.perf_counter() - t0:.1f} s)")
     assert np.isfinite(float(metrics["train/critic_loss"]))
     assert after > -30.0 and after > 0.3 * rand, (rand, after)
+
+
+def test_learner_episodes_hold_the_noise_as_the_collector():
+    # The discriminator's learner samples come from the SAC collector's behaviour: with gSDE one
+    # noise matrix per episode held for train_freq steps, then a new one. Same least-squares
+    # check as above: each 16-step window fits one W exactly, two windows together do not.
+    from guitar_jax.config import load_config
+    from guitar_jax.irl import discriminator as disc_lib
+
+    env = gj.make_env("pointmass")
+    cfg = load_config("guitar", "pointmass", "cpu", {
+        "solver": "sac", "sac.gsde": True, "sac.hidden": [4], "sac.train_freq": 16, "sac.gsde_log_std_init": -1.0,
+        "num_envs": 2, "learner_trajectories": 2, "sac.buffer_size": 4096})
+    expert = disc_lib.Batch(obs=jnp.zeros((8, env.observation_size)), action=jnp.zeros((8, env.action_size)))
+    algo = gj.irl.make(cfg, env, expert)
+    state = algo.init(jax.random.key(0))
+    policy = algo.policy(state)
+    batch = jax.jit(algo.learner_rollout)(policy, jax.random.key(5))
+    horizon = env.episode_length
+    obs = np.asarray(batch.obs).reshape(horizon, 2, -1)[:, 0]
+    act = np.asarray(batch.action).reshape(horizon, 2, -1)[:, 0]
+    latent, mean, _ = algo.network._forward(policy, jnp.asarray(obs))
+    latent = np.asarray(latent)
+    resid = np.arctanh(np.clip(act, -1 + 1e-6, 1 - 1e-6)) - np.asarray(mean)
+
+    def misfit(rows):
+        w, *_ = np.linalg.lstsq(latent[rows], resid[rows], rcond=None)
+        return np.abs(latent[rows] @ w - resid[rows]).max()
+
+    scale = max(1.0, np.abs(resid).max())
+    assert np.abs(resid).max() > 1e-2  # there was exploration noise to fit
+    for start in (0, 16, 32):
+        assert misfit(slice(start, start + 16)) < 1e-3 * scale, start
+    assert misfit(slice(8, 24)) > 1e-2, "noise did not change at step 16"

@@ -9,7 +9,8 @@
 One outer iteration (`step`):
   1. `solver_calls` calls of the solver's step (SAC or PPO, `cfg.solver`), `cfg.disc_every` env
      steps in all, on reward r = -f(s, a) with resets drawn from `resets` with probability alpha;
-  2. `cfg.learner_trajectories` learner episodes from the start distribution (stochastic policy);
+  2. `cfg.learner_trajectories` learner episodes from the start distribution (the solver's
+     behaviour policy: stochastic, with gSDE's noise held as the SAC collector holds it);
   3. one discriminator update against expert (s, a), lr decaying over the outer iterations.
 MM, FILTER and GUITAR differ only in `resets` (start states, expert states, offline states).
 """
@@ -24,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from guitar_jax.agents import ppo, sac
-from guitar_jax.agents.policy import PolicyNetwork, PolicyParams
+from guitar_jax.agents.policy import PolicyNetwork, PolicyParams, SDEPolicyNetwork
 from guitar_jax.envs.wrapper import TrainEnv
 from guitar_jax.irl import discriminator as disc_lib
 from guitar_jax.resets import ResetBuffer
@@ -46,7 +47,9 @@ class IRLState:
 
 
 class IRL(NamedTuple):
-    """init(key) -> IRLState; step(state) -> (state, metrics); policy(state) -> PolicyParams.
+    """init(key) -> IRLState; step(state) -> (state, metrics); policy(state) -> PolicyParams;
+    learner_rollout(policy, key) -> discriminator.Batch: the learner episodes of step 2 (the
+    discriminator's learner samples, [learner_trajectories * H] (s, a)).
     init comes jitted (it composes with vmap and an outer jit): run eagerly, the MJX reset
     dispatches op by op, 4x slower than its compile."""
 
@@ -54,6 +57,7 @@ class IRL(NamedTuple):
     step: Callable[[IRLState], tuple[IRLState, dict]]
     policy: Callable[[IRLState], PolicyParams]
     network: PolicyNetwork
+    learner_rollout: Callable[[PolicyParams, jax.Array], disc_lib.Batch]
     env_steps_per_iteration: int
     iterations: int
 
@@ -110,16 +114,33 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         solver = agent.init(k_solver).replace(reward_params=d.params)
         return IRLState(solver=solver, disc=d, key=k_state, iteration=jnp.zeros((), jnp.int32))
 
+    # gSDE (SAC's paper preset): the learner behaves as the SAC collector does, one noise matrix
+    # per env drawn every train_freq steps and held in between, not fresh noise every step.
+    sde_hold = cfg.sac.train_freq if cfg.solver == "sac" and isinstance(agent.network, SDEPolicyNetwork) else 0
+
     def learner_rollout(policy: PolicyParams, key: jax.Array) -> disc_lib.Batch:
         """cfg.learner_trajectories full episodes from the start distribution: [n * H] (s, a)."""
         k_reset, k_run = jax.random.split(key)
         state = learner_env.reset(k_reset)
+        network = agent.network
+        if sde_hold:
+            noise = network.exploration_matrices(policy, jax.random.fold_in(k_run, 1), cfg.learner_trajectories)
+        else:
+            noise = jnp.zeros(())
 
-        def body(state, k):
-            action = agent.network.sample(policy, state.obs, k)[0]
-            return learner_env.step(state, action), (state.obs, action)
+        def body(carry, xs):
+            state, noise = carry
+            t, k = xs
+            if sde_hold:
+                fresh = network.exploration_matrices(policy, k, cfg.learner_trajectories)
+                noise = jnp.where((t > 0) & (t % sde_hold == 0), fresh, noise)
+                action = network.sample_with(policy, state.obs, noise)
+            else:
+                action = network.sample(policy, state.obs, k)[0]
+            return (learner_env.step(state, action), noise), (state.obs, action)
 
-        _, (obs, action) = jax.lax.scan(body, state, jax.random.split(k_run, horizon))
+        xs = (jnp.arange(horizon), jax.random.split(k_run, horizon))
+        _, (obs, action) = jax.lax.scan(body, (state, noise), xs)
         flat = lambda x: x.reshape((-1, x.shape[-1]))
         return disc_lib.Batch(obs=flat(obs), action=flat(action))
 
@@ -140,4 +161,4 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         return new, metrics
 
     return IRL(init=jax.jit(init), step=step, policy=lambda s: agent.policy(s.solver), network=agent.network,
-               env_steps_per_iteration=per_iteration, iterations=iterations)
+               learner_rollout=learner_rollout, env_steps_per_iteration=per_iteration, iterations=iterations)
