@@ -89,7 +89,8 @@ def test_views():
 
 def test_save_failure_leaves_target_untouched(tmp_path, monkeypatch):
     target = tmp_path / "d.npz"
-    synthetic(seed=1).save(target)
+    original = synthetic(seed=1)  # kept: a second synthetic(seed=1) has another `created` stamp
+    original.save(target)
     before = target.read_bytes()
     calls = {"n": 0}
     real = np.lib.format.write_array
@@ -107,7 +108,7 @@ def test_save_failure_leaves_target_untouched(tmp_path, monkeypatch):
     assert target.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d.npz"]
     monkeypatch.undo()
-    assert_same(Dataset.load(target), synthetic(seed=1))
+    assert_same(Dataset.load(target), original)
 
 
 # --------------------------------------------------------------------------------- validation
