@@ -118,7 +118,8 @@ def from_rollin(env, network, params, num_states: int, key: jax.Array, num_envs:
             return venv.step(state, network.mode(params, state.obs)), rec
 
         _, rec = jax.lax.scan(body, state, None, length=horizon)
-        return jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), rec)
+        # Explicit sizes: -1 cannot be inferred for the goal of a goal-free env ([H, N, 0]).
+        return jax.tree.map(lambda x: x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:]), rec)
 
     qpos, qvel, t, goal = jax.device_get(roll(key))
     rows = np.random.default_rng(np.asarray(jax.random.key_data(key)).ravel()[-1].item()).choice(

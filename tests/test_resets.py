@@ -101,3 +101,26 @@ def test_bad_wrapper_arguments(env, buffer):
         TrainEnv(env, 4, None, alpha=0.5)
     with pytest.raises(ValueError, match="num_envs"):
         TrainEnv(env, 0)
+
+
+def test_bc_rollin_buffer_on_a_goal_free_env():
+    """from_rollin (the ant/humanoid finite-data settings' resets) on ant, whose goal is empty:
+    [N, 0] goals once made its reshape divide by zero, so `python -m guitar_jax.run --env ant` failed."""
+    from guitar_jax.agents.policy import PolicyNetwork
+    from guitar_jax.resets import from_rollin
+
+    env = gj.make_env("ant")
+    network = PolicyNetwork(env.observation_size, env.action_size, (32, 32))
+    params = network.init(jax.random.key(0))
+    buf = from_rollin(env, network, params, num_states=64, key=jax.random.key(1), num_envs=2)
+    assert np.asarray(buf.qpos).shape == (64, env.sys.nq) and np.asarray(buf.qvel).shape == (64, env.sys.nv)
+    assert np.asarray(buf.goal).shape == (64, 0)
+    t = np.asarray(buf.t)
+    assert t.min() >= 0 and t.max() < env.episode_length and len(np.unique(t)) > 10
+    assert np.all(np.isfinite(np.asarray(buf.qpos)))
+    venv = TrainEnv(env, num_envs=4, resets=buf, alpha=1.0)
+    s = jax.jit(venv.reset)(jax.random.key(2))
+    rows, qpos = np.asarray(buf.qpos), np.asarray(s.pipeline_state.qpos)
+    for b in range(4):  # every reset is a buffer row (up to the reset's renormalised quaternion, ~1e-7)
+        gap = np.abs(rows - qpos[b]).max(axis=1)
+        assert gap.min() < 1e-6 and int(buf.t[gap.argmin()]) == int(s.info["t"][b]), (b, gap.min())
