@@ -252,6 +252,15 @@ def load_config(algo: str = "guitar", env: str = "humanoid_long_thigh", preset: 
         cfg = apply_overrides(cfg, _flatten(table), source=str(path))
     if overrides:
         cfg = apply_overrides(cfg, overrides)
+    if cfg.algo != "bc" and not cfg.expert_data:
+        settings = sorted(name for name, table in envs_table.items() if table.get("expert_data"))
+        trains = sorted(name for name, table in envs_table.items()
+                        if env in (table.get("expert_policy"), table.get("realizable_policy")))
+        role = f" (it is the env the policies of setting {', '.join(trains)} are trained on)" if trains else ""
+        raise ConfigError(
+            f"env '{env}' has no IRL setting in configs/envs.toml (no expert_data){role}; the settings are: "
+            f"{', '.join(settings)}. To run on '{env}' anyway, name the data: --set expert_data=NAME "
+            f"--set offline_data=NAME (python -m guitar_jax.data settings lists them)")
     return cfg.validate()
 
 

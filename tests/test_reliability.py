@@ -76,6 +76,12 @@ def test_unknown_dataset_setting_lists_the_valid_settings(cli):
     assert "valid settings: pointmass_expert" in err
 
 
+def test_env_without_an_irl_setting_names_the_settings(cli):
+    # antmaze_umaze is a training env (of antmaze_time's policies), not an IRL setting.
+    err = refused(cli, "--env", "antmaze_umaze", expect="env 'antmaze_umaze' has no IRL setting")
+    assert "setting antmaze_time" in err and "the settings are: ant, ant_long_legs, antmaze_block" in err
+
+
 # ------------------------------------------------------------------------------------ config values
 
 
