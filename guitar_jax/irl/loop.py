@@ -122,25 +122,22 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         """cfg.learner_trajectories full episodes from the start distribution: [n * H] (s, a)."""
         k_reset, k_run = jax.random.split(key)
         state = learner_env.reset(k_reset)
-        network = agent.network
-        if sde_hold:
-            noise = network.exploration_matrices(policy, jax.random.fold_in(k_run, 1), cfg.learner_trajectories)
+        network, n = agent.network, cfg.learner_trajectories
+        if sde_hold:  # all windows' matrices drawn at once: [windows, n, latent, act]
+            windows = -(-horizon // sde_hold)
+            noise = network.exploration_matrices(policy, jax.random.fold_in(k_run, 1), windows * n)
+            noise = noise.reshape((windows, n) + noise.shape[1:])
+            act = lambda obs, t, k: network.sample_with(policy, obs, noise[t // sde_hold])
         else:
-            noise = jnp.zeros(())
+            act = lambda obs, t, k: network.sample(policy, obs, k)[0]
 
-        def body(carry, xs):
-            state, noise = carry
+        def body(state, xs):
             t, k = xs
-            if sde_hold:
-                fresh = network.exploration_matrices(policy, k, cfg.learner_trajectories)
-                noise = jnp.where((t > 0) & (t % sde_hold == 0), fresh, noise)
-                action = network.sample_with(policy, state.obs, noise)
-            else:
-                action = network.sample(policy, state.obs, k)[0]
-            return (learner_env.step(state, action), noise), (state.obs, action)
+            action = act(state.obs, t, k)
+            return learner_env.step(state, action), (state.obs, action)
 
         xs = (jnp.arange(horizon), jax.random.split(k_run, horizon))
-        _, (obs, action) = jax.lax.scan(body, (state, noise), xs)
+        _, (obs, action) = jax.lax.scan(body, state, xs)
         flat = lambda x: x.reshape((-1, x.shape[-1]))
         return disc_lib.Batch(obs=flat(obs), action=flat(action))
 
