@@ -21,12 +21,40 @@ class MLP(nn.Module):
     kernel_init: Callable = nn.initializers.lecun_uniform()
 
     @nn.compact
-    def __call__(self, x: jax.Array) -> jax.Array:
+    def __call__(self, *inputs: jax.Array) -> jax.Array:
+        """inputs [..., d_1], ..., [..., d_k]: the MLP of their concatenation [..., sum d]."""
         for i, size in enumerate(self.layer_sizes):
-            x = nn.Dense(size, kernel_init=self.kernel_init, name=f"dense_{i}")(x)
+            if i == 0 and len(inputs) > 1:
+                x = ConcatDense(size, kernel_init=self.kernel_init, name="dense_0")(*inputs)
+            else:
+                x = nn.Dense(size, kernel_init=self.kernel_init, name=f"dense_{i}")(inputs[0] if i == 0 else x)
             if i < len(self.layer_sizes) - 1:
                 x = self.activation(x)
         return x
+
+
+class ConcatDense(nn.Module):
+    """nn.Dense of concatenate(inputs, -1), with the same parameters (kernel [sum d, features],
+    bias) and initialisation, computed as sum_i x_i @ kernel[rows of x_i] + bias.
+
+    Why: the gradient with respect to one input then only touches that input's kernel rows. SAC's
+    actor loss differentiates Q(s, a) with respect to a alone; through a concatenated Dense, XLA
+    computes the gradient for every obs column too and slices it (humanoid: 287 columns for 17).
+    """
+
+    features: int
+    kernel_init: Callable = nn.initializers.lecun_uniform()
+
+    @nn.compact
+    def __call__(self, *inputs: jax.Array) -> jax.Array:
+        sizes = [x.shape[-1] for x in inputs]
+        kernel = self.param("kernel", self.kernel_init, (sum(sizes), self.features))
+        bias = self.param("bias", nn.initializers.zeros_init(), (self.features,))
+        y, start = bias, 0
+        for x, size in zip(inputs, sizes):
+            y = y + x @ kernel[start:start + size]
+            start += size
+        return y
 
 
 class SDEHead(nn.Module):

@@ -30,9 +30,9 @@ class QEnsemble(nn.Module):
 
     @nn.compact
     def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
-        x = jnp.concatenate([obs, action], axis=-1)
         sizes = tuple(self.hidden) + (1,)
-        return jnp.concatenate([MLP(layer_sizes=sizes, name=f"q_{i}")(x) for i in range(self.n)], axis=-1)
+        # Two inputs, not their concatenation: see ConcatDense (dQ/da without the obs rows).
+        return jnp.concatenate([MLP(layer_sizes=sizes, name=f"q_{i}")(obs, action) for i in range(self.n)], axis=-1)
 
 
 class ValueNet(nn.Module):
