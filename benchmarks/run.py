@@ -173,7 +173,8 @@ def row_update(p: Profile, ctx: dict) -> tuple[dict, list]:
         best["ppo"] = min(best["ppo"], t)
     g = args.grad_steps
     mm_rate = mm_big_flops / best["mm"]
-    ours_flops = su.analytic_flops(args.obs, args.act, args.hidden, args.batch, policy_forwards=2)
+    ours_flops = su.analytic_flops(args.obs, args.act, args.hidden, args.batch, policy_forwards=2,
+                                    split_critic_input=True)
     brax_flops = su.analytic_flops(args.obs, args.act, args.hidden, args.batch, policy_forwards=3)
     ours_ups, brax_ups, adam_ups = g / best["ours"], g / best["brax"], g / best["adam"]
     ppo_mb_ups = ppo_info["updates_per_step"] / best["ppo"]

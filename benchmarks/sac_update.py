@@ -60,13 +60,15 @@ def mlp_macs(sizes):
     return sum(a * b for a, b in zip(sizes[:-1], sizes[1:]))
 
 
-def analytic_flops(obs, act, hidden, batch, policy_forwards):
+def analytic_flops(obs, act, hidden, batch, policy_forwards, split_critic_input=False):
     """Matmul FLOPs of one SAC update (2 critics): forwards cost 1, backward with weight grads 2,
-    backward to the input only (actor through the critics) 1."""
+    backward to the input only (actor through the critics) 1. split_critic_input: the critic's
+    first layer takes obs and action apart (ours, nets.ConcatDense), so dQ/da skips the obs rows."""
     p = mlp_macs([obs, hidden, hidden, 2 * act])
     q = mlp_macs([obs + act, hidden, hidden, 1])
+    q_input_backward = q - obs * hidden if split_critic_input else q
     critic = p + 2 * q + 2 * q * 3  # pi(s'), target Q(s', a'), Q(s, a) forward + backward
-    actor = 3 * p + 2 * q * 2  # pi(s) forward + backward, Q(s, pi(s)) forward + input backward
+    actor = 3 * p + 2 * q + 2 * q_input_backward  # pi(s) fwd + bwd, Q(s, pi(s)) fwd + input bwd
     extra = (policy_forwards - 2) * p  # Brax's temperature loss runs pi(s) a third time
     return 2 * batch * (critic + actor + extra)
 
@@ -249,7 +251,7 @@ def main():
     ours_ups, brax_ups = g / best["ours"], g / best["brax"]
     mm_rate = mm_big_flops / best["mm"]
     chain_rate = mm_chain_flops / best["chain"]
-    ours_flops = analytic_flops(args.obs, args.act, args.hidden, args.batch, policy_forwards=2)
+    ours_flops = analytic_flops(args.obs, args.act, args.hidden, args.batch, policy_forwards=2, split_critic_input=True)
     brax_flops = analytic_flops(args.obs, args.act, args.hidden, args.batch, policy_forwards=3)
     result = {
         "benchmark": "sac_update",
