@@ -68,22 +68,24 @@ def readme_example() -> str:
 
 
 def test_readme_library_example_vmaps_over_seeds(pointmass_data):
-    """The README's library example runs as written; each seed of jit(vmap(step)) equals that
-    seed run alone."""
+    """The README's library example runs as written, and a seed's outer iteration under its
+    jit(vmap(step)) is bit for bit the same whichever seeds share the batch: nothing leaks across
+    the seed axis. (That a vmapped solver step equals separate runs is tested per solver, in
+    test_sac.py and test_ppo.py; comparing here with an unbatched IRL step cost a second ~40 s compile.)"""
     ns = {}
     exec(compile(readme_example(), "README.md", "exec"), ns)
-    algo, states, metrics = ns["algo"], ns["states"], ns["metrics"]
+    algo, step, states, metrics = ns["algo"], ns["step"], ns["states"], ns["metrics"]
     assert metrics["disc/loss"].shape == (4,)
     keys = jax.random.split(jax.random.key(0), 4)
-    step = jax.jit(algo.step)
-    # Batched matmuls sum in another order than unbatched ones; over one outer iteration (2 PPO
-    # calls, 32 SGD steps, 1280 physics steps per seed) that float32 reordering grows to ~1e-4
-    # relative (1e-2 after 15 calls), far below the differences between seeds checked last.
-    for i in range(2):
-        alone, m = step(algo.init(keys[i]))
-        np.testing.assert_allclose(metrics["disc/loss"][i], m["disc/loss"], rtol=2e-3, atol=1e-4)
-        np.testing.assert_allclose(jax.tree.leaves(states.disc.params)[0][i], jax.tree.leaves(alone.disc.params)[0],
-                                   rtol=2e-3, atol=1e-4)
+    neighbours = jnp.concatenate([keys[:1], jax.random.split(jax.random.key(1), 3)])
+    again, again_metrics = step(jax.vmap(algo.init)(neighbours))  # the same compiled step
+    raw = lambda x: np.asarray(jax.random.key_data(x) if jnp.issubdtype(x.dtype, jax.dtypes.prng_key) else x)
+    for a, b in zip(jax.tree.leaves(states), jax.tree.leaves(again)):
+        np.testing.assert_array_equal(raw(a)[0], raw(b)[0])
+    for name in metrics:
+        np.testing.assert_array_equal(np.asarray(metrics[name])[0], np.asarray(again_metrics[name])[0])
+    # The neighbours did change, and seeds differ from one another.
+    assert float(metrics["disc/loss"][1]) != float(again_metrics["disc/loss"][1])
     assert abs(float(metrics["disc/loss"][0] - metrics["disc/loss"][1])) > 1e-3
 
 
