@@ -322,7 +322,7 @@ def test_diverging_run_stops_naming_the_iteration_and_keeps_its_checkpoint(unint
     state = checkpoint.restore(step_1, template)
     reference = checkpoint.restore(whole / "checkpoints" / "step_000000001", template)
     for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(reference)):
-        a, b = (jax.random.key_data(x) if checkpoint._is_key(x) else x for x in (a, b))
+        a, b = checkpoint._raw(a), checkpoint._raw(b)
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree.leaves(state.disc.params))
 

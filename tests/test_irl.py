@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import guitar_jax as gj
+from guitar_jax import checkpoint
 from guitar_jax import run as run_lib
 from guitar_jax.config import ConfigError, load_config
 from guitar_jax.evaluate import make_evaluator
@@ -79,9 +80,8 @@ def test_readme_library_example_vmaps_over_seeds(pointmass_data):
     keys = jax.random.split(jax.random.key(0), 4)
     neighbours = jnp.concatenate([keys[:1], jax.random.split(jax.random.key(1), 3)])
     again, again_metrics = step(jax.vmap(algo.init)(neighbours))  # the same compiled step
-    raw = lambda x: np.asarray(jax.random.key_data(x) if jnp.issubdtype(x.dtype, jax.dtypes.prng_key) else x)
     for a, b in zip(jax.tree.leaves(states), jax.tree.leaves(again)):
-        np.testing.assert_array_equal(raw(a)[0], raw(b)[0])
+        np.testing.assert_array_equal(np.asarray(checkpoint._raw(a))[0], np.asarray(checkpoint._raw(b))[0])
     for name in metrics:
         np.testing.assert_array_equal(np.asarray(metrics[name])[0], np.asarray(again_metrics[name])[0])
     # The neighbours did change, and seeds differ from one another.
