@@ -11,6 +11,8 @@ figure is the best of its rounds):
     minibatches from a device replay buffer of 1e5 Ant-sized transitions, state donated; once
     with the paper's optimistic Adam (the default) and once with plain Adam at a constant lr, the
     optimiser of Brax's SAC (optimistic Adam's extra elementwise passes cost ~10% on 2 cores);
+    and once in SB3's order (actor_uses_updated_critic=True: the actor's gradient waits for the
+    critic update, where by default, as in Brax, the two are independent);
   * Brax SAC (brax.training.agents.sac losses, networks and replay buffer), the body of its
     `training_step` without the env: sample grad_steps * 256 transitions, then a lax.scan of its
     `sgd_step` (alpha, critic and actor updates and the target update), state donated.
@@ -107,11 +109,13 @@ def flops_of(compiled):
 
 
 # --- guitar_jax -------------------------------------------------------------------------------
-def make_ours(args, data, optimistic: bool = True):
+def make_ours(args, data, optimistic: bool = True, actor_uses_updated_critic: bool = False):
     """optimistic=True: the paper's optimistic Adam with the linear schedule (the package default);
-    False: plain Adam at a constant lr, the optimiser Brax's SAC uses (the like-for-like figure)."""
+    False: plain Adam at a constant lr, the optimiser Brax's SAC uses (the like-for-like figure).
+    actor_uses_updated_critic=True: SB3's order (the actor waits for the critic update)."""
     cfg = sac.SACConfig(batch_size=args.batch, grad_steps=args.grad_steps, hidden=(args.hidden,) * 2,
-                        optimistic=optimistic, lr_schedule="linear" if optimistic else "constant", gsde=args.gsde)
+                        optimistic=optimistic, lr_schedule="linear" if optimistic else "constant", gsde=args.gsde,
+                        actor_uses_updated_critic=actor_uses_updated_critic)
     learning = sac.make_learning(cfg, args.obs, args.act, None, decay_steps=10**7)
     buf = replay_lib.init(BUFFER, args.obs, args.act).replace(data=data, size=jnp.int32(BUFFER))
     learner = jax.jit(learning.init)(jax.random.key(0))
@@ -240,16 +244,17 @@ def main():
     t0 = time.perf_counter()
     ours_fn, ours_state, ours_xla = make_ours(args, data)
     adam_fn, adam_state, _ = make_ours(args, data, optimistic=False)
+    sb3_fn, sb3_state, _ = make_ours(args, data, actor_uses_updated_critic=True)
     brax_fn, brax_state, brax_xla = make_brax(args, data)
     mm_big, mm_big_flops = make_matmul(2048)
     mm_chain, mm_chain_flops = make_chain(args.batch, args.hidden)
     compile_s = time.perf_counter() - t0
 
-    best = {"ours": 1e9, "adam": 1e9, "brax": 1e9, "mm": 1e9, "chain": 1e9}
+    best = {"ours": 1e9, "adam": 1e9, "sb3_order": 1e9, "brax": 1e9, "mm": 1e9, "chain": 1e9}
     for _ in range(2):  # warm-up: first executions allocate
-        ours_state, adam_state = ours_fn(ours_state), adam_fn(adam_state)
+        ours_state, adam_state, sb3_state = ours_fn(ours_state), adam_fn(adam_state), sb3_fn(sb3_state)
         brax_state = brax_fn(brax_state)
-    jax.block_until_ready((ours_state, adam_state, brax_state))
+    jax.block_until_ready((ours_state, adam_state, sb3_state, brax_state))
     for _ in range(args.rounds):
         best["mm"] = min(best["mm"], timed(mm_big, 3))
         best["chain"] = min(best["chain"], timed(mm_chain, 3))
@@ -257,6 +262,8 @@ def main():
         best["ours"] = min(best["ours"], t)
         t, adam_state = best_time(adam_fn, adam_state, None)
         best["adam"] = min(best["adam"], t)
+        t, sb3_state = best_time(sb3_fn, sb3_state, None)
+        best["sb3_order"] = min(best["sb3_order"], t)
         t, brax_state = best_time(brax_fn, brax_state, None)
         best["brax"] = min(best["brax"], t)
 
@@ -283,6 +290,8 @@ def main():
         # Ours with Brax's optimiser (Adam, constant lr) instead of the paper's optimistic Adam.
         "ours_adam_updates_per_s": g / best["adam"],
         "ours_adam_over_brax": g / best["adam"] / brax_ups,
+        # Ours with the actor stepped against the updated critics (SB3's order, the paper's code).
+        "ours_sb3_order_updates_per_s": g / best["sb3_order"],
         "ours_gflop_per_update": ours_flops / 1e9,
         "brax_gflop_per_update": brax_flops / 1e9,
         "ours_xla_gflop_per_update": ours_xla / 1e9,

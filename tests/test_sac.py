@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import guitar_jax as gj
-from guitar_jax.agents import sac
+from guitar_jax.agents import replay, sac
+from guitar_jax.types import Transition
 from guitar_jax.envs.wrapper import TrainEnv
 
 from agent_helpers import make_evaluator, pointmass_reward, random_return
@@ -111,3 +112,33 @@ def test_bad_reward_fn_shape_fails_at_make():
         sac.make(sac.SACConfig(tau=0.0), venv)
     with pytest.raises(ValueError, match="reward_params"):
         sac.make(CFG, venv, None, {"scale": 1.0})
+
+
+def test_actor_reads_the_critics_from_before_or_after_their_update():
+    """actor_uses_updated_critic=False (Brax) steps the actor against the critics the step began
+    with; True (SB3) against the critics after this step's update. So False, started from the
+    critics True ends its critic step with, must take True's actor step exactly."""
+    obs_size, act_size, n = 5, 2, 512
+    k = jax.random.split(jax.random.key(11), 4)
+    data = Transition(obs=jax.random.normal(k[0], (n, obs_size)),
+                      action=jax.random.uniform(k[1], (n, act_size), minval=-1, maxval=1),
+                      reward=jax.random.normal(k[2], (n,)), discount=jnp.ones((n,)),
+                      next_obs=jax.random.normal(k[3], (n, obs_size)), truncation=jnp.zeros((n,)))
+    buffer = replay.init(n, obs_size, act_size).replace(data=data, size=jnp.int32(n))
+    cfg = dict(batch_size=64, grad_steps=1, hidden=(16, 16), lr_schedule="constant", learning_rate=1e-2)
+    before = sac.make_learning(sac.SACConfig(actor_uses_updated_critic=False, **cfg), obs_size, act_size)
+    after = sac.make_learning(sac.SACConfig(actor_uses_updated_critic=True, **cfg), obs_size, act_size)
+    learner = before.init(jax.random.key(0))
+    key = jax.random.key(5)
+    from_before, _ = before.update(learner, buffer, None, key)
+    from_after, _ = after.update(learner, buffer, None, key)
+    leaves = jax.tree_util.tree_leaves
+    for a, b in zip(leaves((from_before.q, from_before.target_q, from_before.log_alpha)),
+                    leaves((from_after.q, from_after.target_q, from_after.log_alpha))):
+        np.testing.assert_array_equal(a, b)  # the critic and temperature steps ignore the switch
+    moved = [float(jnp.max(jnp.abs(a - b))) for a, b in
+             zip(leaves(from_before.policy.network), leaves(from_after.policy.network))]
+    assert max(moved) > 1e-6, moved  # the switch changes the actor's step
+    shifted, _ = before.update(learner.replace(q=from_after.q), buffer, None, key)
+    for a, b in zip(leaves(shifted.policy.network), leaves(from_after.policy.network)):
+        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7)

@@ -73,6 +73,10 @@ class SACConfig:
     max_grad_norm: float | None = None  # optional global-norm clipping of every gradient
     gsde: bool = False  # state-dependent exploration (paper Table 1: on; SB3 use_sde)
     gsde_log_std_init: float = -3.0  # initial log-std of the gSDE noise matrix (SB3's SAC default)
+    # False (Brax): the actor loss reads the critics from before this gradient step's critic
+    # update, so the critic and actor gradients are independent and XLA overlaps them (~+20%
+    # updates/s on 2 CPU cores, benchmarks/sac_update.py). True: after it (SB3, the paper's code).
+    actor_uses_updated_critic: bool = False
 
     def validate(self) -> None:
         positive = ("buffer_size", "batch_size", "train_freq", "grad_steps", "total_env_steps", "n_critics")
@@ -238,9 +242,11 @@ def make_learning(
         q_params = optax.apply_updates(learner.q, q_updates)
 
         # Actor and temperature share one policy forward; alpha is the pre-update value.
+        q_for_actor = q_params if cfg.actor_uses_updated_critic else learner.q
+
         def actor_alpha_loss(net_params, log_alpha):
             action, log_prob = network.sample(policy.replace(network=net_params), batch.obs, k_pi)
-            q_pi = jnp.min(critic.apply(q_params, obs_n, action), axis=-1)
+            q_pi = jnp.min(critic.apply(q_for_actor, obs_n, action), axis=-1)
             actor = jnp.mean(alpha * log_prob - q_pi)
             temp = -jnp.mean(log_alpha * jax.lax.stop_gradient(log_prob + target_entropy))
             return actor + temp, (actor, temp, log_prob)
