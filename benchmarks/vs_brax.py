@@ -198,22 +198,24 @@ def main(argv=None):
     env = gj.make_env(args.env)
     summary = {"env": args.env, "smoke": args.smoke, "budget": dataclasses.asdict(budget),
                "devices": [d.device_kind for d in jax.devices()], "jax": jax.__version__, "results": {}}
+    # Seeds outermost and the summary rewritten after every run: a run cut short by a time limit
+    # still leaves both implementations compared on the seeds it finished.
     for algo in args.algos.split(","):
-        for impl in args.impls.split(","):
-            finals, sps = [], []
-            for seed in range(seeds):
+        runs = {impl: [] for impl in args.impls.split(",")}
+        for seed in range(seeds):
+            for impl in runs:
                 print(f"{algo} {impl} seed {seed}", flush=True)
                 t0 = time.perf_counter()
                 res = RUNNERS[(algo, impl)](env, budget, seed)
                 res.update(algo=algo, impl=impl, seed=seed, env=args.env, total_walltime_s=time.perf_counter() - t0)
                 (out / f"{algo}-{impl}-s{seed}.json").write_text(json.dumps(res, indent=2))
-                finals.append(res["final_return"])
-                sps.append(res["steady_sps"])
-            summary["results"][f"{algo}/{impl}"] = {
-                "final_return_mean": float(np.mean(finals)), "final_returns": finals,
-                "steady_sps_mean": float(np.mean(sps)), "steady_sps": sps,
-            }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+                runs[impl].append(res)
+                finals, sps = [r["final_return"] for r in runs[impl]], [r["steady_sps"] for r in runs[impl]]
+                summary["results"][f"{algo}/{impl}"] = {
+                    "final_return_mean": float(np.mean(finals)), "final_returns": finals,
+                    "steady_sps_mean": float(np.mean(sps)), "steady_sps": sps,
+                }
+                (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(json.dumps(summary["results"], indent=2))
     return 0
 
