@@ -136,8 +136,6 @@ def load_sac_update():
 
 
 def row_update(p: Profile, ctx: dict) -> tuple[dict, list]:
-    import jax
-
     from benchmarks import ppo_update
     from guitar_jax.agents import ppo
 
@@ -145,55 +143,23 @@ def row_update(p: Profile, ctx: dict) -> tuple[dict, list]:
     args = argparse.Namespace(batch=256, grad_steps=p.sac_grad_steps, hidden=256, obs=27, act=8, gsde=False)
     print(f"[2] updates: SAC ({args.grad_steps} grad steps/call, batch {args.batch}), Brax SAC, PPO on "
           f"{p.ppo_envs} envs, matmul", flush=True)
-    data = su.fake_data(jax.random.key(42), su.BUFFER, args.obs, args.act)
-    t0 = time.perf_counter()
-    ours_fn, ours_state, ours_xla = su.make_ours(args, data)
-    adam_fn, adam_state, _ = su.make_ours(args, data, optimistic=False)
-    brax_fn, brax_state, brax_xla = su.make_brax(args, data)
     ppo_cfg = ppo.PPOConfig(**p.ppo)
     ppo_fn, ppo_state, ppo_info = ppo_update.make(ppo_cfg, p.ppo_envs)
-    mm_big, mm_big_flops = su.make_matmul(2048)
-    mm_chain, mm_chain_flops = su.make_chain(args.batch, args.hidden)
-    compile_s = time.perf_counter() - t0
-    for _ in range(2):  # warm-up: first executions allocate
-        ours_state, brax_state, ppo_state = ours_fn(ours_state), brax_fn(brax_state), ppo_fn(ppo_state)
-        adam_state = adam_fn(adam_state)
-    jax.block_until_ready((ours_state, adam_state, brax_state, ppo_state))
-    best = {"ours": 1e9, "adam": 1e9, "brax": 1e9, "ppo": 1e9, "mm": 1e9, "chain": 1e9}
-    for _ in range(p.update_rounds):
-        best["mm"] = min(best["mm"], su.timed(mm_big, 3))
-        best["chain"] = min(best["chain"], su.timed(mm_chain, 3))
-        t, ours_state = su.best_time(ours_fn, ours_state, None)
-        best["ours"] = min(best["ours"], t)
-        t, adam_state = su.best_time(adam_fn, adam_state, None)
-        best["adam"] = min(best["adam"], t)
-        t, brax_state = su.best_time(brax_fn, brax_state, None)
-        best["brax"] = min(best["brax"], t)
-        t, ppo_state = su.best_time(ppo_fn, ppo_state, None)
-        best["ppo"] = min(best["ppo"], t)
+    # sac_update.measure times the SAC variants and the matmul roofline; the PPO update joins its rounds.
+    res, extra = su.measure(args, p.update_rounds, os.cpu_count() or 1, extra={"ppo": (ppo_fn, ppo_state)})
     g = args.grad_steps
-    mm_rate_here = mm_big_flops / best["mm"]
-    mm_rate, ynn = su.roofline_rate(mm_rate_here, p.update_rounds, os.cpu_count() or 1)
-    ours_flops = su.analytic_flops(args.obs, args.act, args.hidden, args.batch, policy_forwards=2,
-                                    split_critic_input=True)
-    brax_flops = su.analytic_flops(args.obs, args.act, args.hidden, args.batch, policy_forwards=3)
-    ours_ups, brax_ups, adam_ups = g / best["ours"], g / best["brax"], g / best["adam"]
-    ppo_mb_ups = ppo_info["updates_per_step"] / best["ppo"]
-    ppo_rate = ppo_info["flop_per_step"] / best["ppo"]
+    mm_rate = res["matmul_gflops_2048"] * 1e9
+    ours_flops = res["ours_gflop_per_update"] * 1e9
+    ours_ups, brax_ups, adam_ups = res["ours_updates_per_s"], res["brax_updates_per_s"], res["ours_adam_updates_per_s"]
+    ppo_mb_ups = ppo_info["updates_per_step"] / extra["ppo"]
+    ppo_rate = ppo_info["flop_per_step"] / extra["ppo"]
+    # Keys as before the refactor: the SAC figures carry a "sac_" prefix.
+    sac_keys = ("ours", "brax")
     out = {
-        "batch": args.batch, "obs": args.obs, "act": args.act, "hidden": [args.hidden] * 2, "grad_steps_per_call": g,
-        "matmul_gflops_2048": mm_rate / 1e9, "matmul_gflops_2048_this_process": mm_rate_here / 1e9,
-        "matmul_gflops_2048_ynnpack": ynn, "xla_flags": os.environ.get("XLA_FLAGS", ""),
-        "matmul_gflops_256_chain": mm_chain_flops / best["chain"] / 1e9,
-        "sac_ours_updates_per_s": ours_ups, "sac_brax_updates_per_s": brax_ups, "sac_ours_adam_updates_per_s": adam_ups,
-        "sac_ours_gflop_per_update": ours_flops / 1e9, "sac_brax_gflop_per_update": brax_flops / 1e9,
-        "sac_ours_xla_gflop_per_update": ours_xla / 1e9, "sac_brax_xla_gflop_per_update": brax_xla / 1e9,
-        "sac_ours_roofline_fraction": ours_ups * ours_flops / mm_rate,
-        "sac_brax_roofline_fraction": brax_ups * brax_flops / mm_rate,
+        **{("sac_" + k if k.startswith(sac_keys) else k): v for k, v in res.items() if k not in ("benchmark", "machine")},
         "ppo_config": dataclasses.asdict(ppo_cfg), "ppo_envs": p.ppo_envs, **{f"ppo_{k}": v for k, v in ppo_info.items()},
-        "ppo_step_s": best["ppo"], "ppo_minibatch_updates_per_s": ppo_mb_ups,
+        "ppo_step_s": extra["ppo"], "ppo_minibatch_updates_per_s": ppo_mb_ups,
         "ppo_gflop_per_s": ppo_rate / 1e9, "ppo_roofline_fraction": ppo_rate / mm_rate,
-        "compile_s": compile_s, "rounds": p.update_rounds,
     }
     cmd_sac = f"python benchmarks/sac_update.py --grad-steps {g} --rounds {p.update_rounds}"
     roof = f"{_fmt(mm_rate / 1e9)} GFLOP/s matmul (2048^3)"
@@ -203,7 +169,7 @@ def row_update(p: Profile, ctx: dict) -> tuple[dict, list]:
                   f"{_fmt(mm_rate / ours_flops)} upd/s at {roof}", ours_ups * ours_flops / mm_rate, "— (fraction)",
                   cmd_sac),
         table_row("2 SAC update: ours (paper: optimistic Adam, linear lr) vs Brax's SAC update", f"{_fmt(ours_ups)} upd/s",
-                  f"{_fmt(brax_ups)} upd/s (Brax)", ours_ups / brax_ups, "—", cmd_sac),
+                  f"{_fmt(brax_ups)} upd/s (Brax)", ours_ups / brax_ups, ">= 1x", cmd_sac, ours_ups / brax_ups >= 1),
         table_row("2 SAC update: ours with Brax's optimiser (Adam, constant lr) vs Brax's", f"{_fmt(adam_ups)} upd/s",
                   f"{_fmt(brax_ups)} upd/s (Brax)", adam_ups / brax_ups, ">= 1x", cmd_sac, adam_ups / brax_ups >= 1),
         table_row(f"2 PPO minibatch update vs roofline ({p.ppo_envs} envs, minibatch {ppo_info['minibatch']})",

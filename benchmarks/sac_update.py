@@ -238,45 +238,43 @@ def timed(fn, reps):
     return (time.perf_counter() - t) / reps
 
 
-def main():
-    args = ARGS
+def measure(args, rounds: int, threads: int, extra: dict | None = None) -> tuple[dict, dict]:
+    """Builds and times every variant, plus any `extra` {name: (fn, state)} (run.py's PPO update),
+    interleaved round by round. Returns the result dict and the best seconds of each extra."""
     data = fake_data(jax.random.key(42), BUFFER, args.obs, args.act)
     t0 = time.perf_counter()
     ours_fn, ours_state, ours_xla = make_ours(args, data)
     adam_fn, adam_state, _ = make_ours(args, data, optimistic=False)
     sb3_fn, sb3_state, _ = make_ours(args, data, actor_uses_updated_critic=True)
     brax_fn, brax_state, brax_xla = make_brax(args, data)
+    runs = {"ours": [ours_fn, ours_state], "adam": [adam_fn, adam_state], "sb3_order": [sb3_fn, sb3_state],
+            "brax": [brax_fn, brax_state], **{k: list(v) for k, v in (extra or {}).items()}}
     mm_big, mm_big_flops = make_matmul(2048)
     mm_chain, mm_chain_flops = make_chain(args.batch, args.hidden)
     compile_s = time.perf_counter() - t0
 
-    best = {"ours": 1e9, "adam": 1e9, "sb3_order": 1e9, "brax": 1e9, "mm": 1e9, "chain": 1e9}
     for _ in range(2):  # warm-up: first executions allocate
-        ours_state, adam_state, sb3_state = ours_fn(ours_state), adam_fn(adam_state), sb3_fn(sb3_state)
-        brax_state = brax_fn(brax_state)
-    jax.block_until_ready((ours_state, adam_state, sb3_state, brax_state))
-    for _ in range(args.rounds):
+        for run in runs.values():
+            run[1] = run[0](run[1])
+    jax.block_until_ready([run[1] for run in runs.values()])
+    best = {name: 1e9 for name in ["mm", "chain", *runs]}
+    for _ in range(rounds):
         best["mm"] = min(best["mm"], timed(mm_big, 3))
         best["chain"] = min(best["chain"], timed(mm_chain, 3))
-        t, ours_state = best_time(ours_fn, ours_state, None)
-        best["ours"] = min(best["ours"], t)
-        t, adam_state = best_time(adam_fn, adam_state, None)
-        best["adam"] = min(best["adam"], t)
-        t, sb3_state = best_time(sb3_fn, sb3_state, None)
-        best["sb3_order"] = min(best["sb3_order"], t)
-        t, brax_state = best_time(brax_fn, brax_state, None)
-        best["brax"] = min(best["brax"], t)
+        for name, run in runs.items():
+            t, run[1] = best_time(run[0], run[1], None)
+            best[name] = min(best[name], t)
 
     g = args.grad_steps
     ours_ups, brax_ups = g / best["ours"], g / best["brax"]
     mm_rate_here = mm_big_flops / best["mm"]
-    mm_rate, ynn = roofline_rate(mm_rate_here, args.rounds, args.threads)
+    mm_rate, ynn = roofline_rate(mm_rate_here, rounds, threads)
     chain_rate = mm_chain_flops / best["chain"]
     ours_flops = analytic_flops(args.obs, args.act, args.hidden, args.batch, policy_forwards=2, split_critic_input=True)
     brax_flops = analytic_flops(args.obs, args.act, args.hidden, args.batch, policy_forwards=3)
     result = {
         "benchmark": "sac_update",
-        "machine": f"{platform.processor() or platform.machine()}, {args.threads} cores (affinity), jax {jax.__version__}",
+        "machine": f"{platform.processor() or platform.machine()}, {threads} cores (affinity), jax {jax.__version__}",
         "batch": args.batch, "obs": args.obs, "act": args.act, "hidden": [args.hidden] * 2,
         "grad_steps_per_call": g, "gsde": args.gsde,
         "matmul_gflops_2048": mm_rate / 1e9,
@@ -303,9 +301,17 @@ def main():
         "ours_roofline_fraction_brax_flops": ours_ups * brax_flops / mm_rate,
         "ours_chain_fraction": ours_ups * ours_flops / chain_rate,
         "compile_s": compile_s,
-        "rounds": args.rounds,
+        "rounds": rounds,
         "load_avg_1m": os.getloadavg()[0],
     }
+    return result, {name: best[name] for name in (extra or {})}
+
+
+def main():
+    args = ARGS
+    result, _ = measure(args, args.rounds, args.threads)
+    mm_rate, chain_rate, ours_ups, brax_ups = (result["matmul_gflops_2048"] * 1e9, result["matmul_gflops_256_chain"] * 1e9,
+                                               result["ours_updates_per_s"], result["brax_updates_per_s"])
     print(json.dumps(result))
     print(
         f"| {result['machine']} | matmul {mm_rate / 1e9:.0f} GFLOP/s (256-chain {chain_rate / 1e9:.0f}) "
