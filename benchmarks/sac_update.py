@@ -253,7 +253,9 @@ def measure(args, rounds: int, threads: int, extra: dict | None = None) -> tuple
     mm_chain, mm_chain_flops = make_chain(args.batch, args.hidden)
     compile_s = time.perf_counter() - t0
 
-    for _ in range(2):  # warm-up: first executions allocate
+    # Warm-up: first executions allocate, and Brax's step compiles again on its 2nd and 3rd calls
+    # (its replay state comes back with other types), so 3 calls before any timing.
+    for _ in range(3):
         for run in runs.values():
             run[1] = run[0](run[1])
     jax.block_until_ready([run[1] for run in runs.values()])
