@@ -74,8 +74,8 @@ class SACConfig:
     gsde: bool = False  # state-dependent exploration (paper Table 1: on; SB3 use_sde)
     gsde_log_std_init: float = -3.0  # initial log-std of the gSDE noise matrix (SB3's SAC default)
     # False (Brax): the actor loss reads the critics from before this gradient step's critic
-    # update, so the critic and actor gradients are independent and XLA overlaps them (~+20%
-    # updates/s on 2 CPU cores, benchmarks/sac_update.py). True: after it (SB3, the paper's code).
+    # update, so neither gradient waits for the other (+6-14% updates/s on 2 CPU cores in
+    # benchmarks/sac_update.py, 2026-12-15). True: after it (SB3, the paper's code).
     actor_uses_updated_critic: bool = False
 
     def validate(self) -> None:
