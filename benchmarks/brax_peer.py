@@ -26,8 +26,10 @@ except ImportError:  # run as a script
 @dataclasses.dataclass(frozen=True)
 class PeerSizes:
     sac_envs: int = 16
-    chunks: int = 4  # timed chunks (= evaluations after the first) of each trainer
-    sac_chunk_calls: int = 8  # one chunk: this many actor steps of all envs
+    chunks: int = 5  # timed chunks (= evaluations after the first) of each trainer; median of all but the first
+    # One chunk: this many actor steps of all envs. 32 x 16 envs is ~3 s on 2 cores: 8 (~0.7 s)
+    # left each side's median swinging 118-216 env steps/s within one run (2026-12-15).
+    sac_chunk_calls: int = 32
     sac_learning_starts: int = 64  # must fit in the first (untimed) chunk
     sac_buffer: int = 100_000
     ppo_envs: int = 64  # configs/presets/cpu.toml's PPO layout
@@ -35,7 +37,7 @@ class PeerSizes:
     ppo_unrolls: int = 4
     ppo_minibatches: int = 8
     ppo_epochs: int = 4
-    ppo_chunk_calls: int = 2
+    ppo_chunk_calls: int = 4
     eval_episodes: int = 1
 
 

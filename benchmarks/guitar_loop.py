@@ -50,17 +50,22 @@ def synthetic_expert(env, n: int = 10_000, seed: int = 0) -> Batch:
                  action=jnp.asarray(rng.uniform(-1, 1, size=(n, env.action_size)), jnp.float32))
 
 
-def make_config(env_name: str, num_envs: int, calls: int):
+# SAC as Brax's sac.train runs it (Adam at a constant lr, no gSDE), for a like-for-like row
+# against Brax's plain RL; the paper preset's optimistic Adam and gSDE cost extra per update.
+BRAX_SOLVER = {"sac.optimistic": False, "sac.lr_schedule": "constant", "sac.gsde": False}
+
+
+def make_config(env_name: str, num_envs: int, calls: int, overrides: dict | None = None):
     train_freq, grad_steps = utd1_sizes(num_envs)
     return load_config("guitar", env=env_name, preset="paper", overrides={
         "num_envs": num_envs, "sac.train_freq": train_freq, "sac.grad_steps": grad_steps,
-        "sac.learning_starts": 0, "disc_every": calls * train_freq * num_envs,
+        "sac.learning_starts": 0, "disc_every": calls * train_freq * num_envs, **(overrides or {}),
     })
 
 
-def build(env, env_name: str, num_envs: int, calls: int, expert, resets) -> dict:
+def build(env, env_name: str, num_envs: int, calls: int, expert, resets, overrides: dict | None = None) -> dict:
     """The compiled outer iteration of `calls` solver calls, its first state, and its sizes."""
-    cfg = make_config(env_name, num_envs, calls)
+    cfg = make_config(env_name, num_envs, calls, overrides)
     algo = gj.irl.make(cfg, env, expert=expert, resets=resets)
     assert algo.env_steps_per_iteration == calls * cfg.sac.train_freq * num_envs
     t0 = time.perf_counter()
@@ -114,11 +119,12 @@ def project(num_envs: int, per_call_s: float, overhead_s: float, disc_every: int
 
 
 def measure(env_name: str, sizes, anchor: int | None = None, repeats: int = 2, anchor_calls=(1, 3),
-            overhead: float | None = None, keep: dict | None = None) -> dict:
+            overhead: float | None = None, keep: dict | None = None, overrides: dict | None = None) -> dict:
     """Loop cost for every N in `sizes`; two budgets (`anchor_calls`) at `anchor` (default: 16
     if present, else the first size) separate the solver call from the per-iteration overhead,
     unless `overhead` (seconds per iteration, measured earlier on this env) is given. With a
-    dict `keep`, the anchor's two compiled budgets stay in keep["builds"] for `retime`."""
+    dict `keep`, the anchor's two compiled budgets stay in keep["builds"] for `retime`.
+    `overrides`: config overrides on top of the paper preset (e.g. BRAX_SOLVER)."""
     env = gj.make_env(env_name)
     expert, resets = synthetic_expert(env), reset_buffer(env)
     sizes = list(sizes)
@@ -132,7 +138,7 @@ def measure(env_name: str, sizes, anchor: int | None = None, repeats: int = 2, a
         train_freq, grad_steps = utd1_sizes(n)
         per_call = train_freq * n
         if n == anchor:
-            lo, hi = (build(env, env_name, n, k, expert, resets) for k in anchor_calls)
+            lo, hi = (build(env, env_name, n, k, expert, resets, overrides) for k in anchor_calls)
             time_alternating([lo, hi], max(5, repeats))  # a call costs about the overhead: more rounds
             per_call_s = max((hi["iteration_s"] - lo["iteration_s"]) / (hi["calls"] - lo["calls"]), 1e-9)
             overhead = max(lo["iteration_s"] - lo["calls"] * per_call_s, 0.0)
@@ -141,7 +147,7 @@ def measure(env_name: str, sizes, anchor: int | None = None, repeats: int = 2, a
                 keep["builds"] = [lo, hi]
         else:
             # Two calls where a call is short, so an error in the overhead weighs half as much.
-            one = build(env, env_name, n, 2 if grad_steps <= GRAD_STEPS_PER_CALL else 1, expert, resets)
+            one = build(env, env_name, n, 2 if grad_steps <= GRAD_STEPS_PER_CALL else 1, expert, resets, overrides)
             time_alternating([one], repeats)
             per_call_s = max((one["iteration_s"] - overhead) / one["calls"], 1e-9)
             timed = [one]
@@ -160,7 +166,7 @@ def measure(env_name: str, sizes, anchor: int | None = None, repeats: int = 2, a
         print(f"  guitar loop {env_name} N={n}: solver call {per_call_s:.3f} s ({per_call} env steps, {grad_steps} grad "
               f"steps), overhead {overhead:.3f} s/iteration -> {rows[n]['paper']['env_steps_per_s']:.1f} env steps/s "
               f"at disc_every {rows[n]['paper']['disc_every']}", flush=True)
-    return {"env": env_name, "anchor": anchor, "rows": [rows[n] for n in sizes]}
+    return {"env": env_name, "anchor": anchor, "overrides": overrides or {}, "rows": [rows[n] for n in sizes]}
 
 
 def retime(builds: list[dict], num_envs: int, repeats: int = 5) -> dict:
@@ -183,8 +189,9 @@ def main(argv=None):
     p.add_argument("--env", default="ant")
     p.add_argument("--envs", type=int, nargs="+", default=[1, 16, 64])
     p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--brax-solver", action="store_true", help="SAC with Brax's settings (Adam, constant lr, no gSDE)")
     args = p.parse_args(argv)
-    res = measure(args.env, args.envs, repeats=args.repeats)
+    res = measure(args.env, args.envs, repeats=args.repeats, overrides=BRAX_SOLVER if args.brax_solver else None)
     for r in res["rows"]:
         print(r["num_envs"], r["paper"], r["measured_env_steps_per_s"])
 
