@@ -311,19 +311,17 @@ def measure(args, rounds: int, threads: int, extra: dict | None = None) -> tuple
 
 def main():
     args = ARGS
-    result, _ = measure(args, args.rounds, args.threads)
-    mm_rate, chain_rate, ours_ups, brax_ups = (result["matmul_gflops_2048"] * 1e9, result["matmul_gflops_256_chain"] * 1e9,
-                                               result["ours_updates_per_s"], result["brax_updates_per_s"])
-    print(json.dumps(result))
+    r, _ = measure(args, args.rounds, args.threads)
+    print(json.dumps(r))
     print(
-        f"| {result['machine']} | matmul {mm_rate / 1e9:.0f} GFLOP/s (256-chain {chain_rate / 1e9:.0f}) "
-        f"| ours {ours_ups:.1f} upd/s = {result['ours_roofline_fraction']:.2f} roofline "
-        f"| brax {brax_ups:.1f} upd/s = {result['brax_roofline_fraction']:.2f} roofline "
-        f"| ours/brax {result['ours_over_brax']:.2f} (with Adam as Brax: {result['ours_adam_over_brax']:.2f}) |"
+        f"| {r['machine']} | matmul {r['matmul_gflops_2048']:.0f} GFLOP/s (256-chain {r['matmul_gflops_256_chain']:.0f}) "
+        f"| ours {r['ours_updates_per_s']:.1f} upd/s = {r['ours_roofline_fraction']:.2f} roofline "
+        f"| brax {r['brax_updates_per_s']:.1f} upd/s = {r['brax_roofline_fraction']:.2f} roofline "
+        f"| ours/brax {r['ours_over_brax']:.2f} (with Adam as Brax: {r['ours_adam_over_brax']:.2f}) |"
     )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    out.write_text(json.dumps(r, indent=2) + "\n")
     return 0
 
 

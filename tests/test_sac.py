@@ -124,7 +124,7 @@ def test_actor_reads_the_critics_from_before_or_after_their_update():
                       action=jax.random.uniform(k[1], (n, act_size), minval=-1, maxval=1),
                       reward=jax.random.normal(k[2], (n,)), discount=jnp.ones((n,)),
                       next_obs=jax.random.normal(k[3], (n, obs_size)), truncation=jnp.zeros((n,)))
-    buffer = replay.init(n, obs_size, act_size).replace(data=data, size=jnp.int32(n))
+    buffer = replay.insert(replay.init(n, obs_size, act_size), data)
     cfg = dict(batch_size=64, grad_steps=1, hidden=(16, 16), lr_schedule="constant", learning_rate=1e-2)
     before = sac.make_learning(sac.SACConfig(actor_uses_updated_critic=False, **cfg), obs_size, act_size)
     after = sac.make_learning(sac.SACConfig(actor_uses_updated_critic=True, **cfg), obs_size, act_size)
