@@ -22,7 +22,8 @@ export GUITAR_JAX_KEEP_XLA_FLAGS=1
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/log-$what.txt"
 case $what in
   suite) cmd=(python3 -u -m benchmarks --gpu) ;;
-  ppo_loop) cmd=(bash -c 'for n in 4096 8192 16384; do python3 -u benchmarks/guitar_ppo.py --envs $n --repeats 3; done') ;;
+  # ${PPO_ENVS}: the env batches, in order (default 4096 8192 16384).
+  ppo_loop) cmd=(bash -c "for n in ${PPO_ENVS:-4096 8192 16384}; do python3 -u benchmarks/guitar_ppo.py --envs \$n --repeats 3; done") ;;
   # ${PPO_STEPS}: 40M by default, so that 2 x 3 runs and their compiles fit one 600 s call.
   vs_brax_ppo) cmd=(python3 -u benchmarks/vs_brax.py --algos ppo --ppo-steps "${PPO_STEPS:-40000000}" --out "$OUT/results/vs_brax") ;;
   ttt) cmd=(python3 -u benchmarks/time_to_target.py --frac 0.9 -- --env ant_long_legs --algo guitar --preset paper

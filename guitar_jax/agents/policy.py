@@ -61,8 +61,13 @@ class PolicyNetwork:
 
     def sample(self, params: PolicyParams, obs: jax.Array, key: jax.Array) -> tuple[jax.Array, jax.Array]:
         """A stochastic action [..., act] and its log-probability [...]."""
+        return self.sample_from_noise(params, obs, jax.random.normal(key, obs.shape[:-1] + (self.action_size,)))
+
+    def sample_from_noise(self, params: PolicyParams, obs: jax.Array, noise: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """`sample` with its standard normal draw given: noise [..., act] -> (action, log-probability).
+        SAC draws the noise of all gradient steps of a call at once, outside its scan."""
         mean, log_std = self.distribution(params, obs)
-        pre_tanh = mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
+        pre_tanh = mean + jnp.exp(log_std) * noise
         return jnp.tanh(pre_tanh), tanh_gaussian_log_prob(pre_tanh, mean, log_std)
 
     def mode(self, params: PolicyParams, obs: jax.Array) -> jax.Array:

@@ -218,15 +218,15 @@ def make_learning(
             grad_steps=jnp.zeros((), jnp.int32),
         )
 
-    def grad_step(learner: Learner, batch: Transition, reward: jax.Array, key: jax.Array):
-        k_next, k_pi = jax.random.split(key)
+    def grad_step(learner: Learner, batch: Transition, reward: jax.Array, noise: jax.Array):
+        noise_next, noise_pi = noise  # standard normals [batch, act] for a' ~ pi(.|s') and a ~ pi(.|s)
         policy = learner.policy
         norm = lambda x: running_statistics.normalize(x, policy.normalizer)
         obs_n, next_obs_n = norm(batch.obs), norm(batch.next_obs)
         alpha = jnp.exp(learner.log_alpha)
 
         # Critics: soft Bellman target from the target ensemble at a' ~ pi(.|s').
-        next_action, next_log_prob = network.sample(policy, batch.next_obs, k_next)
+        next_action, next_log_prob = network.sample_from_noise(policy, batch.next_obs, noise_next)
         next_q = critic.apply(learner.target_q, next_obs_n, next_action)
         target = jax.vmap(soft_q_target, in_axes=(0, 0, 0, 0, None, None))(
             reward, batch.discount, next_q, next_log_prob, alpha, cfg.gamma
@@ -245,7 +245,7 @@ def make_learning(
         q_for_actor = q_params if cfg.actor_uses_updated_critic else learner.q
 
         def actor_alpha_loss(net_params, log_alpha):
-            action, log_prob = network.sample(policy.replace(network=net_params), batch.obs, k_pi)
+            action, log_prob = network.sample_from_noise(policy.replace(network=net_params), batch.obs, noise_pi)
             q_pi = jnp.min(critic.apply(q_for_actor, obs_n, action), axis=-1)
             actor = jnp.mean(alpha * log_prob - q_pi)
             temp = -jnp.mean(log_alpha * jax.lax.stop_gradient(log_prob + target_entropy))
@@ -284,7 +284,9 @@ def make_learning(
         # All minibatches of the call are drawn and relabelled at once, before the scan: the
         # reward params are fixed during a call, so this equals relabelling each minibatch at its
         # step, and one [grad_steps * batch] gather and reward matmul beat grad_steps small ones.
-        k_sample, k_steps = jax.random.split(key)
+        # The policy's sampling noise is drawn here too: on CPU each jax.random.normal inside the
+        # scan is a small threefry loop of its own, run twice per gradient step.
+        k_sample, k_noise = jax.random.split(key)
         n = cfg.grad_steps * cfg.batch_size
         flat = replay_lib.sample(buffer, k_sample, n)
         if reward_fn is None:
@@ -294,7 +296,7 @@ def make_learning(
         chex.assert_shape(reward, (n,))
         per_step = lambda x: x.reshape((cfg.grad_steps, cfg.batch_size) + x.shape[1:])
         xs = (jax.tree_util.tree_map(per_step, flat), per_step(cfg.reward_scale * reward),
-              jax.random.split(k_steps, cfg.grad_steps))
+              jax.random.normal(k_noise, (cfg.grad_steps, 2, cfg.batch_size, action_size)))
         learner, metrics = jax.lax.scan(lambda learner, x: grad_step(learner, *x), learner, xs)
         return learner, jax.tree_util.tree_map(jnp.mean, metrics)
 
