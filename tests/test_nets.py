@@ -49,3 +49,19 @@ def test_action_gradient_skips_the_observation_rows():
     # Forward + backward to the input: the first layer's backward is B x 256 x ACT, not x (OBS + ACT).
     saved = 2 * 2 * B * 256 * OBS  # 2 critics, 2 FLOPs per multiply-add
     assert flops(ConcatenatedQ()) - flops(QEnsemble()) >= 0.9 * saved
+
+
+def test_sample_is_sample_from_noise_of_its_own_normal_draw():
+    """SAC draws a call's noise before its scan (sample_from_noise); both paths are one law."""
+    from guitar_jax.agents.policy import PolicyNetwork, SDEPolicyNetwork
+
+    obs = jax.random.normal(jax.random.key(1), (5, 3))
+    key = jax.random.key(2)
+    for net in (PolicyNetwork(3, 2, (8,)), SDEPolicyNetwork(3, 2, (8,))):
+        params = net.init(jax.random.key(0))
+        action, log_prob = net.sample(params, obs, key)
+        noise = jax.random.normal(key, (5, 2))
+        action_n, log_prob_n = net.sample_from_noise(params, obs, noise)
+        np.testing.assert_allclose(action, action_n, rtol=1e-6)
+        np.testing.assert_allclose(log_prob, log_prob_n, rtol=1e-6)
+        assert action.shape == (5, 2) and log_prob.shape == (5,)
