@@ -15,10 +15,16 @@ overhead, which does not depend on N (its sizes are fixed by learner_trajectorie
 discriminator batch), is taken from the two-budget N.
 
     python benchmarks/guitar_loop.py [--env ant] [--envs 1 16 64]
+    python benchmarks/guitar_loop.py --envs 16 --both-solvers   # the paper preset's cost in the loop
 """
 
 import argparse
+import datetime
+import json
+import os
+import platform
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -104,6 +110,20 @@ def time_alternating(builds: list[dict], repeats: int) -> None:
         b["iteration_s"] = float(np.median(b["times_s"][1:]))
 
 
+def split_call_and_overhead(lo: dict, hi: dict, start: int = 1) -> tuple[float, float]:
+    """(seconds per solver call, seconds of per-iteration overhead) from two budgets timed in
+    alternation, rounds from index `start` of their times_s. The call is the median over rounds
+    of that round's (hi - lo) / (hi calls - lo calls): the two runs of a round are seconds apart,
+    so a change of machine load between rounds cancels, where the difference of the two budgets'
+    medians does not (a load that fell during one row-5 run made it 0.20 s per call, 309 env
+    steps/s, against 0.27-0.29 s from its paired rounds)."""
+    pairs = list(zip(lo["times_s"][start:], hi["times_s"][start:]))
+    per_call = float(np.median([(h - l) / (hi["calls"] - lo["calls"]) for l, h in pairs]))
+    per_call = max(per_call, 1e-9)
+    overhead = max(float(np.median([l for l, _ in pairs])) - lo["calls"] * per_call, 0.0)
+    return per_call, overhead
+
+
 def summary(b: dict) -> dict:
     return {k: v for k, v in b.items() if k not in ("step", "state")}
 
@@ -140,8 +160,7 @@ def measure(env_name: str, sizes, anchor: int | None = None, repeats: int = 2, a
         if n == anchor:
             lo, hi = (build(env, env_name, n, k, expert, resets, overrides) for k in anchor_calls)
             time_alternating([lo, hi], max(5, repeats))  # a call costs about the overhead: more rounds
-            per_call_s = max((hi["iteration_s"] - lo["iteration_s"]) / (hi["calls"] - lo["calls"]), 1e-9)
-            overhead = max(lo["iteration_s"] - lo["calls"] * per_call_s, 0.0)
+            per_call_s, overhead = split_call_and_overhead(lo, hi)
             timed = [lo, hi]
             if keep is not None:
                 keep["builds"] = [lo, hi]
@@ -178,10 +197,39 @@ def retime(builds: list[dict], num_envs: int, repeats: int = 5) -> dict:
         for b in builds:
             run_once(b)
     t_lo, t_hi = (float(np.median(b["times_s"][i:])) for b, i in zip(builds, start))
-    per_call_s = max((t_hi - t_lo) / (hi["calls"] - lo["calls"]), 1e-9)
-    overhead = max(t_lo - lo["calls"] * per_call_s, 0.0)
+    assert start[0] == start[1], "the two budgets are timed in alternation"
+    per_call_s, overhead = split_call_and_overhead(lo, hi, start[0])
     return {"num_envs": num_envs, "solver_call_s": per_call_s, "overhead_s_per_iteration": overhead,
             "iteration_s": [t_lo, t_hi], "paper": project(num_envs, per_call_s, overhead)}
+
+
+def compare_solvers(env_name: str, num_envs: int, repeats: int) -> dict:
+    """The loop with the paper preset's SAC (gSDE, optimistic Adam, linear lr) against the loop
+    with BRAX_SOLVER, all four budgets timed in alternation in one process: what the preset costs,
+    apart from the load drift that separates two rows measured one after the other."""
+    env = gj.make_env(env_name)
+    expert, resets = synthetic_expert(env), reset_buffer(env)
+    builds = {name: [build(env, env_name, num_envs, k, expert, resets, ov) for k in (1, 3)]
+              for name, ov in (("paper", None), ("brax_solver", BRAX_SOLVER))}
+    time_alternating(builds["paper"] + builds["brax_solver"], repeats)
+    out = {}
+    for name, (lo, hi) in builds.items():
+        per_call_s, overhead = split_call_and_overhead(lo, hi)
+        out[name] = {"solver_call_s": per_call_s, "overhead_s_per_iteration": overhead,
+                     **project(num_envs, per_call_s, overhead)}
+        print(f"  {name:12s} N={num_envs}: solver call {per_call_s:.3f} s, overhead {overhead:.3f} s/iteration -> "
+              f"{out[name]['env_steps_per_s']:.1f} env steps/s at disc_every {out[name]['disc_every']}", flush=True)
+    ratio = out["paper"]["env_steps_per_s"] / out["brax_solver"]["env_steps_per_s"]
+    print(f"  paper / brax_solver: {ratio:.2f}")
+    date = datetime.date.today().isoformat()
+    path = Path(__file__).parent / "results" / f"guitar_loop-solvers-{env_name}-{date}.json"
+    path.write_text(json.dumps({
+        "benchmark": "guitar_loop --both-solvers", "date": date, "machine": platform.processor() or platform.machine(),
+        "command": f"python benchmarks/guitar_loop.py --env {env_name} --envs {num_envs} --both-solvers --repeats {repeats}",
+        "load_avg_1m_end": os.getloadavg()[0], "paper_over_brax_solver": ratio, **out,
+        "times_s": {name: [b["times_s"] for b in bs] for name, bs in builds.items()}}, indent=1) + "\n")
+    print(f"wrote {path}")
+    return out
 
 
 def main(argv=None):
@@ -190,7 +238,11 @@ def main(argv=None):
     p.add_argument("--envs", type=int, nargs="+", default=[1, 16, 64])
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--brax-solver", action="store_true", help="SAC with Brax's settings (Adam, constant lr, no gSDE)")
+    p.add_argument("--both-solvers", action="store_true",
+                   help="the paper preset's SAC and Brax's settings, timed in alternation at the first --envs")
     args = p.parse_args(argv)
+    if args.both_solvers:
+        return compare_solvers(args.env, args.envs[0], max(5, args.repeats))
     res = measure(args.env, args.envs, repeats=args.repeats, overrides=BRAX_SOLVER if args.brax_solver else None)
     for r in res["rows"]:
         print(r["num_envs"], r["paper"], r["measured_env_steps_per_s"])

@@ -8,7 +8,7 @@ donated) is `calls` PPO calls (`calls * N * unroll * unrolls` env steps, which i
 iteration's disc_every), then `learner_trajectories` learner episodes from the start
 distribution and one discriminator update.
 
-Two budgets (calls = 1 and 3) are timed in alternation (median of `repeats` rounds), which
+Two budgets (calls = 1 and 3) are timed in alternation (median over `repeats` rounds of their paired difference), which
 separates the cost of a PPO call from the per-iteration overhead (learner episodes + discriminator
 update: H = 1000 sequential env steps, so on a GPU it is latency-bound and does not shrink with N).
 The loop's env steps/s is reported at the larger budget and projected to `--disc-every`.
@@ -38,10 +38,10 @@ def describe(layout: dict) -> str:
 
 try:
     from benchmarks.env_throughput import reset_buffer
-    from benchmarks.guitar_loop import synthetic_expert, time_alternating
+    from benchmarks.guitar_loop import split_call_and_overhead, synthetic_expert, time_alternating
 except ImportError:  # run as a script
     from env_throughput import reset_buffer
-    from guitar_loop import synthetic_expert, time_alternating
+    from guitar_loop import split_call_and_overhead, synthetic_expert, time_alternating
 
 
 def make_config(env_name: str, num_envs: int, calls: int, layout: dict):
@@ -68,8 +68,7 @@ def measure(env_name: str, num_envs: int, layout: dict, repeats: int = 5, disc_e
     expert, resets = synthetic_expert(env), reset_buffer(env)
     lo, hi = (build(env, env_name, num_envs, k, layout, expert, resets) for k in budgets)
     time_alternating([lo, hi], repeats)
-    per_call_s = max((hi["iteration_s"] - lo["iteration_s"]) / (hi["calls"] - lo["calls"]), 1e-9)
-    overhead_s = max(lo["iteration_s"] - lo["calls"] * per_call_s, 0.0)
+    per_call_s, overhead_s = split_call_and_overhead(lo, hi)
     per_call = lo["env_steps"] // lo["calls"]
     calls = max(1, disc_every // per_call)
     projected = calls * per_call / (calls * per_call_s + overhead_s)

@@ -16,7 +16,8 @@ Rows:
   4 sb3     stable-baselines3 SAC (paper hyperparameters) on gymnasium's Ant-v5 / Humanoid-v5 vs our
             GUITAR loop at the same UTD (sb3_ref.py; needs pip install -e .[bench]).
   5 brax    Brax's sac.train / ppo.train vs our plain SAC / PPO on our Ant env, same env count and UTD,
-            and the GUITAR loop vs Brax SAC (brax_peer.py, vs_brax.py).
+            and the GUITAR loop vs Brax SAC (brax_peer.py, vs_brax.py), once with the paper preset's SAC
+            and once with Brax's SAC settings (Adam, constant lr, no gSDE: guitar_loop.py --brax-solver).
 
 Writes benchmarks/results/<machine>-<date>[-quick|-gpu|-smoke][-only-...].json and prints the
 table (row, ours, reference, ratio, goal, command). A row that fails is reported as failed and
@@ -277,6 +278,18 @@ def row_sb3(p: Profile, ctx: dict) -> tuple[dict, list]:
 
 
 # --- row 5 ------------------------------------------------------------------------------------
+def loop_brax_solver(p: Profile) -> dict:
+    """The GUITAR loop at compare_envs with SAC as Brax's sac.train runs it (Adam at a constant
+    lr, no gSDE; guitar_loop.BRAX_SOLVER): the like-for-like line against Brax's plain SAC,
+    compiled and timed right after it (its two budgets are freed after)."""
+    from benchmarks import guitar_loop
+
+    res = guitar_loop.measure("ant", [p.compare_envs], repeats=max(3, p.loop_repeats),
+                              overrides=guitar_loop.BRAX_SOLVER)
+    row = res["rows"][0]
+    return {**row, "env_steps_per_s": row["paper"]["env_steps_per_s"], "overrides": guitar_loop.BRAX_SOLVER}
+
+
 def row_brax(p: Profile, ctx: dict) -> tuple[dict, list]:
     from benchmarks import brax_peer
 
@@ -286,6 +299,7 @@ def row_brax(p: Profile, ctx: dict) -> tuple[dict, list]:
     if "sac" in p.peer_algos:
         res.update(brax_peer.measure("ant", sizes, ("sac",)))
         res["guitar_loop"] = loop_now(p, ctx, "ant")  # right after Brax SAC, under the same load
+        res["guitar_loop_brax_solver"] = loop_brax_solver(p)
     if "ppo" in p.peer_algos:
         res.update({k: v for k, v in brax_peer.measure("ant", sizes, ("ppo",)).items() if k == "ppo"})
     table = []
@@ -296,9 +310,14 @@ def row_brax(p: Profile, ctx: dict) -> tuple[dict, list]:
         table.append(table_row(f"5 plain SAC: ours vs Brax sac.train (ant, N={r['num_envs']}, UTD {r['utd']:g})",
                                f"{_fmt(o)} env steps/s", f"{_fmt(b)} env steps/s (Brax)", o / b, "—", cmd))
         ls = res["guitar_loop"]["env_steps_per_s"]
-        table.append(table_row(f"5 GUITAR loop (ant, N={p.compare_envs}) vs Brax SAC plain RL (N={r['num_envs']}), UTD 1",
-                               f"{_fmt(ls)} env steps/s", f"{_fmt(b)} env steps/s (Brax)", ls / b, ">= 1x", cmd,
-                               ls / b >= 1))
+        table.append(table_row(f"5 GUITAR loop, paper preset (ant, N={p.compare_envs}) vs Brax SAC plain RL "
+                               f"(N={r['num_envs']}), UTD 1", f"{_fmt(ls)} env steps/s", f"{_fmt(b)} env steps/s (Brax)",
+                               ls / b, ">= 1x", cmd, ls / b >= 1))
+        lb = res["guitar_loop_brax_solver"]["env_steps_per_s"]
+        table.append(table_row(f"5 GUITAR loop, Brax's SAC settings (ant, N={p.compare_envs}) vs Brax SAC plain RL "
+                               f"(N={r['num_envs']}), UTD 1", f"{_fmt(lb)} env steps/s", f"{_fmt(b)} env steps/s (Brax)",
+                               lb / b, ">= 1x", cmd + " ; python benchmarks/guitar_loop.py --envs 16 --brax-solver",
+                               lb / b >= 1))
     if "ppo" in res:
         r = res["ppo"]
         o, b = r["ours"]["steady_env_steps_per_s"], r["brax"]["steady_env_steps_per_s"]
