@@ -81,7 +81,7 @@ def analytic_flops(obs, act, hidden, batch, policy_forwards, split_critic_input=
     return 2 * batch * (critic + actor + extra)
 
 
-def best_time(fn, state, rounds_state):
+def time_once(fn, state):
     """Runs fn once (state donated) and returns (seconds, new state)."""
     t = time.perf_counter()
     state = fn(state)
@@ -264,7 +264,7 @@ def measure(args, rounds: int, threads: int, extra: dict | None = None) -> tuple
         best["mm"] = min(best["mm"], timed(mm_big, 3))
         best["chain"] = min(best["chain"], timed(mm_chain, 3))
         for name, run in runs.items():
-            t, run[1] = best_time(run[0], run[1], None)
+            t, run[1] = time_once(run[0], run[1])
             best[name] = min(best[name], t)
 
     g = args.grad_steps
