@@ -19,12 +19,8 @@ discriminator batch), is taken from the two-budget N.
 """
 
 import argparse
-import datetime
-import json
 import os
-import platform
 import time
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -35,8 +31,10 @@ from guitar_jax.config import load_config
 from guitar_jax.irl.discriminator import Batch
 
 try:
+    from benchmarks.common import write_result
     from benchmarks.env_throughput import reset_buffer
 except ImportError:  # run as a script
+    from common import write_result
     from env_throughput import reset_buffer
 
 PAPER_DISC_EVERY = 10_000
@@ -57,7 +55,8 @@ def synthetic_expert(env, n: int = 10_000, seed: int = 0) -> Batch:
 
 
 # SAC as Brax's sac.train runs it (Adam at a constant lr, no gSDE), for a like-for-like row
-# against Brax's plain RL; the paper preset's optimistic Adam and gSDE cost extra per update.
+# against Brax's plain RL; what the paper preset's optimistic Adam and gSDE cost in the loop is
+# within this machine's noise (README; --both-solvers measures it).
 BRAX_SOLVER = {"sac.optimistic": False, "sac.lr_schedule": "constant", "sac.gsde": False}
 
 
@@ -221,13 +220,10 @@ def compare_solvers(env_name: str, num_envs: int, repeats: int) -> dict:
               f"{out[name]['env_steps_per_s']:.1f} env steps/s at disc_every {out[name]['disc_every']}", flush=True)
     ratio = out["paper"]["env_steps_per_s"] / out["brax_solver"]["env_steps_per_s"]
     print(f"  paper / brax_solver: {ratio:.2f}")
-    date = datetime.date.today().isoformat()
-    path = Path(__file__).parent / "results" / f"guitar_loop-solvers-{env_name}-{date}.json"
-    path.write_text(json.dumps({
-        "benchmark": "guitar_loop --both-solvers", "date": date, "machine": platform.processor() or platform.machine(),
+    path = write_result(f"guitar_loop-solvers-{env_name}", {
         "command": f"python benchmarks/guitar_loop.py --env {env_name} --envs {num_envs} --both-solvers --repeats {repeats}",
         "load_avg_1m_end": os.getloadavg()[0], "paper_over_brax_solver": ratio, **out,
-        "times_s": {name: [b["times_s"] for b in bs] for name, bs in builds.items()}}, indent=1) + "\n")
+        "times_s": {name: [b["times_s"] for b in bs] for name, bs in builds.items()}})
     print(f"wrote {path}")
     return out
 
