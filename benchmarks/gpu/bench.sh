@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # GPU benchmarks on the device machine; results come back under $OUT/results.
-# Usage (device `run` command, .whl carried):  bash benchmarks/gpu/bench.sh suite|vs_brax_ppo|ttt|paper [seconds]
+# Usage (device `run` command, .whl carried):  bash benchmarks/gpu/bench.sh suite|ppo_loop|vs_brax_ppo|latency|ttt|paper [seconds]
 #   suite:        python -m benchmarks --gpu (rows 1-5 at 4096+ envs, GUITAR with PPO at 4096 and 8192)
 #   ppo_loop:     GUITAR loop with PPO on ant at 4096, 8192 and 16384 envs (issue 6's 1M env steps/s
 #                 goal; guitar_ppo.py separates PPO calls from the learner-episode + disc overhead)
