@@ -262,7 +262,7 @@ def row_sb3(p: Profile, ctx: dict) -> tuple[dict, list]:
     for name in p.env_names:
         gym_id = sb3_ref.GYM_IDS[name]
         print(f"[4] SB3 SAC on {gym_id}", flush=True)
-        ref = sb3_ref.measure(gym_id, p.sb3_timed_steps, learning_starts=p.sb3_learning_starts)
+        ref = sb3_ref.measure_subprocess(gym_id, p.sb3_timed_steps, learning_starts=p.sb3_learning_starts)
         ours = loop_now(p, ctx, name)
         ours_sps = ours["env_steps_per_s"]
         ratio = ours_sps / ref["env_steps_per_s"]

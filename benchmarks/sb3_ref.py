@@ -8,10 +8,17 @@ transitions per 64 gradient steps: update-to-data ratio 1. Throughput is counted
 builds torch's kernels), by a callback's clock. gSDE as paper.toml says (`use_sde`; Table 1: "gSDE on"), as our loop's
 SAC in the comparison; SB3's Adam is not optimistic (ours is, ~10% slower on 2 cores). Needs the `bench` extra: pip install -e ".[bench]".
 
-    python benchmarks/sb3_ref.py [--env Ant-v5] [--timed-steps 1024] [--threads N]
+    python benchmarks/sb3_ref.py [--env Ant-v5] [--timed-steps 1024] [--threads N] [--json]
+
+The suite's row 4 runs it in a child process (`measure_subprocess`), so that torch's threads and
+SB3's replay buffer never share a process with the JAX loop it is compared against.
 """
 
 import argparse
+import importlib.util
+import json
+import subprocess
+import sys
 import time
 
 SKIP = "skipped: pip install -e .[bench]"
@@ -19,13 +26,9 @@ GYM_IDS = {"ant": "Ant-v5", "humanoid": "Humanoid-v5"}
 
 
 def available() -> bool:
-    try:
-        import gymnasium  # noqa: F401
-        import stable_baselines3  # noqa: F401
-        import torch  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    """Whether the bench extra is installed (found, not imported: importing torch here would put
+    its threads in the process that times our loop)."""
+    return all(importlib.util.find_spec(m) is not None for m in ("gymnasium", "stable_baselines3", "torch"))
 
 
 def fastest_threads(candidates=(1, 2), size: int = 256, reps: int = 200) -> tuple[int, dict]:
@@ -115,16 +118,30 @@ def measure(gym_id: str, timed_steps: int, threads: int | None = None, seed: int
             "torch_threads": threads, "torch_matmul_us_by_threads": probe}
 
 
+def measure_subprocess(gym_id: str, timed_steps: int, learning_starts: int | None = None) -> dict:
+    """`measure` in a child Python process; its result comes back as the child's last stdout line."""
+    cmd = [sys.executable, "-m", "benchmarks.sb3_ref", "--env", gym_id, "--timed-steps", str(timed_steps), "--json"]
+    if learning_starts is not None:
+        cmd += ["--learning-starts", str(learning_starts)]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({done.returncode}):\n{done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="Ant-v5")
     p.add_argument("--timed-steps", type=int, default=1024)
     p.add_argument("--threads", type=int, default=None, help="torch threads (default: the faster of 1 and 2)")
+    p.add_argument("--learning-starts", type=int, default=None, help="default: paper.toml's")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON line")
     args = p.parse_args(argv)
     if not available():
         print(SKIP)
         return
-    print(measure(args.env, args.timed_steps, args.threads))
+    row = measure(args.env, args.timed_steps, args.threads, learning_starts=args.learning_starts)
+    print(json.dumps(row) if args.json else row)
 
 
 if __name__ == "__main__":
