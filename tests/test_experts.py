@@ -1,5 +1,9 @@
-"""Expert training's bad input fails before anything is built or compiled."""
+"""Expert training: bad input fails before anything is compiled; shipped provenance; resuming over calls."""
 
+import json
+
+import jax
+import numpy as np
 import pytest
 
 from guitar_jax.experts import train
@@ -44,3 +48,52 @@ def test_shipped_locomotion_policy_provenance_beats_random(name):
     assert meta["env"] == name and meta["fingerprint"] == make_env(name).fingerprint
     assert meta["device"].startswith("gpu") and meta["env_steps"] > 50_000_000
     assert meta["eval_return"] > 20 * max(abs(meta["random_return"]), 1.0)
+
+
+@pytest.fixture(scope="module")
+def resumed_pointmass(tmp_path_factory):
+    """Two calls of pointmass training on one --state-dir: 10 PPO steps, then to 20 (2,560 env steps each)."""
+    state_dir = tmp_path_factory.mktemp("expert_state")
+    first = train.train("pointmass", env_steps=25_600, state_dir=state_dir, log=lambda m: None)
+    lines = []
+    second = train.train("pointmass", env_steps=51_200, state_dir=state_dir, log=lines.append)
+    return state_dir, first, second, lines
+
+
+def test_training_resumes_from_its_state_dir(resumed_pointmass):
+    _, (_, p1, prov1), (_, p2, prov2), lines = resumed_pointmass
+    assert prov1["env_steps"] == 25_600 and prov1["calls"] == 1
+    assert any("resumed from" in m and "25,600 env steps" in m for m in lines)
+    # the second call ran only the remaining 10 PPO steps, and its record sums both calls
+    assert prov2["env_steps"] == 51_200 and prov2["calls"] == 2
+    assert prov2["wall_clock_s"] > prov1["wall_clock_s"]
+    moved = jax.tree.map(lambda a, b: float(np.max(np.abs(np.asarray(a) - np.asarray(b)))), p1.network, p2.network)
+    assert max(jax.tree.leaves(moved)) > 0  # it trained on from there
+
+
+def test_resume_with_nothing_left_to_do_only_evaluates(resumed_pointmass):
+    state_dir, _, (_, p2, _), _ = resumed_pointmass
+    _, p3, prov3 = train.train("pointmass", env_steps=51_200, state_dir=state_dir, log=lambda m: None)
+    assert prov3["env_steps"] == 51_200 and prov3["calls"] == 3
+    same = jax.tree.map(lambda a, b: bool(np.array_equal(a, b)), p2.network, p3.network)
+    assert all(jax.tree.leaves(same))
+
+
+def test_resume_refuses_a_state_of_another_env_or_a_corrupt_file(resumed_pointmass, tmp_path):
+    import shutil
+
+    from guitar_jax.experts import resume
+
+    state_dir = resumed_pointmass[0]
+    blob, meta = resume.paths(state_dir, "pointmass")
+    other = tmp_path / "other"
+    other.mkdir()
+    shutil.copy(blob, other / blob.name)
+    record = json.loads(meta.read_text())
+    (other / meta.name).write_text(json.dumps({**record, "fingerprint": "0" * 16}))
+    with pytest.raises(ValueError, match="written for env fingerprint 0{16}.*delete the pair"):
+        train.train("pointmass", env_steps=51_200, state_dir=other, log=lambda m: None)
+    (other / meta.name).write_text(json.dumps(record))
+    (other / blob.name).write_bytes(blob.read_bytes()[:100])
+    with pytest.raises(ValueError, match="pointmass.ppo-state.msgpack: cannot resume.*delete"):
+        train.train("pointmass", env_steps=51_200, state_dir=other, log=lambda m: None)

@@ -3,6 +3,10 @@
     python -m guitar_jax.experts.train ant                      # writes guitar_jax/experts/params/ant.msgpack
     python -m guitar_jax.experts.train pointmass --out /tmp/pm  # anywhere else
     python -m guitar_jax.experts.train antmaze_umaze --time-budget 300 --steps 50000000
+    python -m guitar_jax.experts.train antmaze_umaze --time-budget 300 --state-dir st  # again: resumes
+
+With --state-dir, training resumes from the PPO state a previous call left there (experts/
+resume.py) and leaves its own there, so a recipe's budget can be spread over several short calls.
 
 The policy file's meta (and a <name>.json beside it) holds the provenance record: command, env
 steps, wall-clock, device, evaluation (IQM-free plain mean over `eval_episodes` deterministic
@@ -27,6 +31,7 @@ from guitar_jax.agents.policy import save_policy
 from guitar_jax.envs import make_env
 from guitar_jax.envs.wrapper import TrainEnv
 from guitar_jax.evaluate import make_evaluator
+from guitar_jax.experts import resume
 from guitar_jax.experts.recipes import Recipe, get_recipe
 from guitar_jax.resets import ResetBuffer
 
@@ -54,12 +59,14 @@ def build_agent(recipe: Recipe, seed: int):
 
 
 def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: float | None = None,
-          log_every: int = 10, log=print, num_envs: int | None = None) -> tuple:
+          log_every: int = 10, log=print, num_envs: int | None = None, state_dir: Path | None = None) -> tuple:
     """Trains recipe `name`; returns (network, policy params, provenance dict).
 
     Stops at `env_steps` (default the recipe's) or once `time_budget` seconds of training have
     passed, whichever comes first; the provenance says which. `num_envs` overrides the recipe's
-    env batch (the GPU recipes' 2048-4096 envs are too many for a CPU).
+    env batch (the GPU recipes' 2048-4096 envs are too many for a CPU). `state_dir`: resume from
+    the PPO state saved there (if any) and save the final one there (experts/resume.py); env steps
+    count from the resumed state, and the provenance's wall-clock sums all calls.
     """
     recipe = get_recipe(name)
     if env_steps is not None:
@@ -70,20 +77,30 @@ def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: f
         recipe = dataclasses.replace(recipe, num_envs=int(num_envs))
     agent, env = build_agent(recipe, seed)
     per_step = agent.config.num_unrolls * agent.config.unroll_length * recipe.num_envs
-    n_steps = max(1, recipe.env_steps // per_step)
 
     def many(state, _):
         return agent.step(state)
 
-    chunk = max(1, min(log_every, n_steps))
-    run_chunk = jax.jit(lambda s: jax.lax.scan(many, s, None, length=chunk), donate_argnums=0)
     t0 = time.perf_counter()
     state = jax.jit(agent.init)(jax.random.key(seed))
-    state, metrics = run_chunk(state)
-    jax.block_until_ready(state)
-    compile_s = time.perf_counter() - t0
-    log(f"[{name}] compiled + first {chunk} steps in {compile_s:.1f} s; {per_step} env steps per PPO step")
-    t_train, done, stopped = time.perf_counter(), chunk, "env_steps"
+    prior = {"wall_clock_s": 0.0, "compile_s": 0.0, "calls": 0}
+    if state_dir is not None:
+        state, record = resume.load(Path(state_dir), name, state, env.fingerprint)
+        if record is not None:
+            prior = {k: record.get(k, v) for k, v in prior.items()}
+            log(f"[{name}] resumed from {Path(state_dir)} at {int(state.env_steps):,d} env steps "
+                f"({prior['calls']} earlier call(s), {prior['wall_clock_s']:.0f} s)")
+    n_steps = max(0, -(-(recipe.env_steps - int(state.env_steps)) // per_step))
+    chunk = max(1, min(log_every, n_steps))
+    run_chunk = jax.jit(lambda s: jax.lax.scan(many, s, None, length=chunk), donate_argnums=0)
+    done, stopped, compile_s = 0, "env_steps", 0.0
+    if n_steps > 0:
+        state, metrics = run_chunk(state)
+        jax.block_until_ready(state)
+        compile_s = time.perf_counter() - t0
+        done = chunk
+        log(f"[{name}] compiled + first {chunk} steps in {compile_s:.1f} s; {per_step} env steps per PPO step")
+    t_train = time.perf_counter()
     while done < n_steps:
         state, metrics = run_chunk(state)
         done += chunk
@@ -96,25 +113,36 @@ def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: f
             break
     wall = time.perf_counter() - t0
     params = agent.policy(state)
+    calls = prior["calls"] + 1
+    if state_dir is not None:
+        resume.save(Path(state_dir), name, state, {"name": name, "fingerprint": env.fingerprint, "calls": calls,
+                                                   "wall_clock_s": prior["wall_clock_s"] + wall,
+                                                   "compile_s": prior["compile_s"] + compile_s})
 
     evaluate = make_evaluator(env, agent.network, recipe.eval_episodes)
     ev = jax.device_get(evaluate(params, jax.random.key(seed + 1)))
+    # The stochastic policy's success too: training curves show it, and the gap says whether the mode is the weak part.
+    ev_sample = jax.device_get(make_evaluator(env, agent.network, recipe.eval_episodes, deterministic=False)(
+        params, jax.random.key(seed + 1)))
     rnd = jax.device_get(make_evaluator(env, None, recipe.eval_episodes)(None, jax.random.key(seed + 1)))
     device = jax.devices()[0]
     prov = {
         "name": name, "env": recipe.env, "fingerprint": env.fingerprint,
         "command": " ".join(["python -m guitar_jax.experts.train"] + sys.argv[1:]) if sys.argv[0].endswith("train.py")
         else f"guitar_jax.experts.train.train({name!r}, seed={seed})",
-        "seed": seed, "env_steps": int(state.env_steps), "stopped_by": stopped, "wall_clock_s": round(wall, 1),
-        "compile_s": round(compile_s, 1), "device": f"{device.platform}: {device.device_kind}",
+        "seed": seed, "env_steps": int(state.env_steps), "stopped_by": stopped,
+        "wall_clock_s": round(prior["wall_clock_s"] + wall, 1), "compile_s": round(prior["compile_s"] + compile_s, 1),
+        "calls": calls, "device": f"{device.platform}: {device.device_kind}",
         "date": datetime.date.today().isoformat(), "recipe": _recipe_dict(recipe),
         "eval_episodes": recipe.eval_episodes,
         "eval_return": float(ev["eval/return"]), "eval_return_std": float(ev["eval/return_std"]),
         "eval_episode_length": float(ev["eval/episode_length"]), "eval_success": float(ev["eval/success"]),
+        "eval_return_sampled": float(ev_sample["eval/return"]), "eval_success_sampled": float(ev_sample["eval/success"]),
         "random_return": float(rnd["eval/return"]), "random_success": float(rnd["eval/success"]),
     }
     log(f"[{name}] done: {prov['env_steps']:,d} env steps in {wall:.0f} s; eval return {prov['eval_return']:.2f} "
-        f"(random {prov['random_return']:.2f}), success {prov['eval_success']:.2f}, length {prov['eval_episode_length']:.0f}")
+        f"(random {prov['random_return']:.2f}), success {prov['eval_success']:.2f}, length {prov['eval_episode_length']:.0f}; "
+        f"sampled actions: return {prov['eval_return_sampled']:.2f}, success {prov['eval_success_sampled']:.2f}")
     return agent.network, params, prov
 
 
@@ -139,13 +167,16 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=None, help="env steps (default: the recipe's)")
     p.add_argument("--time-budget", type=float, default=None, help="seconds per policy, compile included")
     p.add_argument("--num-envs", type=int, default=None, help="env batch (default: the recipe's; fewer on a CPU)")
+    p.add_argument("--state-dir", type=Path, default=None,
+                   help="resume from the PPO state saved here, and save the final one here (experts/resume.py)")
     p.add_argument("--out", type=Path, default=PARAMS_DIR, help=f"folder for <name>.msgpack/.json (default {PARAMS_DIR})")
     args = p.parse_args(argv)
     for name in args.names:
         get_recipe(name)  # fail on a bad name before any training
     for name in args.names:
         network, params, prov = train(name, args.seed, args.steps, args.time_budget,
-                                      log=lambda m: print(m, flush=True), num_envs=args.num_envs)
+                                      log=lambda m: print(m, flush=True), num_envs=args.num_envs,
+                                      state_dir=args.state_dir)
         print(f"wrote {save(args.out, network, params, prov)}", flush=True)
     return 0
 
