@@ -9,10 +9,8 @@ happen at the rate a GUITAR run sees.
 """
 
 import argparse
-import json
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
@@ -85,7 +83,7 @@ def main(argv=None):
     parser.add_argument("--steps", type=int, default=100, help="env steps per timed rollout")
     args = parser.parse_args(argv)
     rows = [measure(name, args.batch, args.steps) for name in args.envs]
-    print(f"| env | batch | wrapped env steps/s | raw MJX env steps/s | ratio (per substep) | machine |")
+    print("| env | batch | wrapped env steps/s | raw MJX env steps/s | ratio (per substep) | machine |")
     print("|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['env']} | {r['batch']} | {r['wrapped_env_steps_per_s']:,.0f} | {r['raw_env_steps_per_s']:,.0f} "

@@ -9,7 +9,6 @@ in configs/envs.toml, configs/algos/<algo>.toml, then `overrides` (dotted keys, 
 import dataclasses
 import json
 import tomllib
-import typing
 from typing import Any
 
 from guitar_jax.agents.bc import BCConfig

@@ -3,12 +3,11 @@
 import dataclasses
 import json
 import types
-import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from guitar_jax.data import format as fmt
 from guitar_jax.data.format import Dataset, DatasetError, DatasetMeta, EnvMismatchError
 
 
@@ -139,7 +138,7 @@ def test_truncated_and_corrupt_files(tmp_path):
         assert name in str(err.value), err.value
 
 
-def _rewrite(tmp_path, name, edit) -> "Path":
+def _rewrite(tmp_path, name, edit) -> Path:
     """Saves a synthetic dataset with its arrays edited by `edit(dict)` (bypassing validation)."""
     ds = synthetic()
     arrays = {**ds.arrays(), "meta": np.array(ds.meta.to_json())}

@@ -22,7 +22,6 @@ from typing import Any, Callable, NamedTuple
 import flax.struct
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from guitar_jax.agents import ppo, sac
 from guitar_jax.agents.policy import PolicyNetwork, PolicyParams, SDEPolicyNetwork
