@@ -7,8 +7,19 @@ import jax
 import jax.numpy as jnp
 
 
+# Hidden activations by name (configs and policy files name them): ReLU is SAC's and the paper's,
+# swish Brax's PPO networks'.
+ACTIVATIONS = {"relu": nn.relu, "swish": nn.swish, "tanh": nn.tanh}
+
+
+def activation(name: str) -> Callable[[jax.Array], jax.Array]:
+    if name not in ACTIVATIONS:
+        raise ValueError(f"activation {name!r} is not one of {', '.join(ACTIVATIONS)}")
+    return ACTIVATIONS[name]
+
+
 class MLP(nn.Module):
-    """Plain ReLU MLP; the last layer is linear.
+    """Plain MLP (ReLU unless told); the last layer is linear.
 
     Attributes:
       layer_sizes: widths of every layer, the output layer included.
@@ -58,7 +69,8 @@ class ConcatDense(nn.Module):
 
 
 class SDEHead(nn.Module):
-    """ReLU trunk -> (latent features, linear mean head) plus gSDE's log-std matrix as a parameter.
+    """MLP trunk (ReLU unless told) -> (latent features, linear mean head) plus gSDE's log-std
+    matrix as a parameter.
 
     Attributes:
       hidden: trunk widths (the latent is the last one).
@@ -70,19 +82,21 @@ class SDEHead(nn.Module):
     action_size: int
     log_std_init: float = -3.0
     kernel_init: Callable = nn.initializers.lecun_uniform()
+    activation: str = "relu"
 
     @nn.compact
     def __call__(self, x: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+        act = activation(self.activation)
         for i, size in enumerate(self.hidden):
-            x = nn.relu(nn.Dense(size, kernel_init=self.kernel_init, name=f"dense_{i}")(x))
+            x = act(nn.Dense(size, kernel_init=self.kernel_init, name=f"dense_{i}")(x))
         mean = nn.Dense(self.action_size, kernel_init=self.kernel_init, name=f"dense_{len(self.hidden)}")(x)
         log_std = self.param("log_std", nn.initializers.constant(self.log_std_init), (x.shape[-1], self.action_size))
         return x, mean, log_std
 
 
-def mlp(hidden: Sequence[int], out: int) -> MLP:
-    """An MLP with hidden widths `hidden` and `out` linear outputs."""
-    return MLP(layer_sizes=tuple(hidden) + (out,))
+def mlp(hidden: Sequence[int], out: int, act: str = "relu") -> MLP:
+    """An MLP with hidden widths `hidden`, activation `act` (a name of ACTIVATIONS) and `out` linear outputs."""
+    return MLP(layer_sizes=tuple(hidden) + (out,), activation=activation(act))
 
 
 def tanh_gaussian_log_prob(pre_tanh: jax.Array, mean: jax.Array, log_std: jax.Array) -> jax.Array:

@@ -96,3 +96,31 @@ def test_bad_sizes_fail_at_make():
         ppo.make(ppo.PPOConfig(unroll_length=5, num_unrolls=1, num_minibatches=5), venv, wrong, {})
     with pytest.raises(ValueError, match="gae_lambda"):
         ppo.make(ppo.PPOConfig(gae_lambda=1.5), venv)
+    with pytest.raises(ValueError, match="activation must be one of relu, swish, tanh, got 'gelu'"):
+        ppo.make(ppo.PPOConfig(activation="gelu"), venv)
+    with pytest.raises(ValueError, match=r"gae_per_minibatch: num_minibatches=5 .* 1 \* 6 = 6 unrolls"):
+        ppo.make(ppo.PPOConfig(unroll_length=5, num_unrolls=1, num_minibatches=5, gae_per_minibatch=True),
+                 TrainEnv(gj.make_env("pointmass"), num_envs=6))
+
+
+def test_brax_orders_match_ours_where_they_must():
+    """With one minibatch and one epoch, GAE recomputed in the minibatch (Brax's order) sees the
+    value net GAE was computed with up front: the same losses, and params one Adam step apart at
+    most where a near-zero gradient's sign flips with summation order. normalize_first moves the
+    batch into the statistics before SGD, ending at the same statistics."""
+    venv = TrainEnv(gj.make_env("pointmass"), num_envs=8)
+    base = ppo.PPOConfig(unroll_length=5, num_unrolls=2, num_minibatches=1, num_updates_per_batch=1,
+                         policy_hidden=(16, 16), value_hidden=(16, 16), activation="swish")
+    after, metrics = {}, {}
+    for name, cfg in {"ours": base, "gae": ppo.PPOConfig(**{**base.__dict__, "gae_per_minibatch": True}),
+                      "norm": ppo.PPOConfig(**{**base.__dict__, "normalize_first": True})}.items():
+        agent = ppo.make(cfg, venv)
+        after[name], metrics[name] = jax.jit(agent.step)(jax.jit(agent.init)(jax.random.key(3)))
+    for k in ("train/policy_loss", "train/value_loss"):  # (entropy: a one-sample estimate over other row orders)
+        np.testing.assert_allclose(metrics["gae"][k], metrics["ours"][k], rtol=1e-5, atol=1e-7)
+    step = 2.0 * base.learning_rate + 1e-6  # Adam's first step is lr * sign(g) per element
+    close = lambda a, b, atol: jax.tree.map(lambda x, y: np.testing.assert_allclose(x, y, rtol=0, atol=atol), a, b)
+    close((after["gae"].policy.network, after["gae"].value), (after["ours"].policy.network, after["ours"].value), step)
+    close(after["norm"].policy.normalizer, after["ours"].policy.normalizer, 1e-6)
+    moved = jax.tree.map(lambda x, y: float(np.max(np.abs(x - y))), after["norm"].value, after["ours"].value)
+    assert max(jax.tree.leaves(moved)) > 1e-6  # SGD saw other statistics

@@ -6,7 +6,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-from guitar_jax.nets import MLP
+from guitar_jax.nets import MLP, activation
 
 
 class QEnsemble(nn.Module):
@@ -39,7 +39,8 @@ class ValueNet(nn.Module):
     """V(s): obs [..., obs] -> [...]."""
 
     hidden: Sequence[int] = (256, 256, 256, 256, 256)
+    activation: str = "relu"  # a name of guitar_jax.nets.ACTIVATIONS
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
-        return MLP(layer_sizes=tuple(self.hidden) + (1,), name="v")(obs)[..., 0]
+        return MLP(layer_sizes=tuple(self.hidden) + (1,), activation=activation(self.activation), name="v")(obs)[..., 0]

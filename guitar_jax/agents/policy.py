@@ -36,15 +36,18 @@ class PolicyNetwork:
       obs_size: observation width.
       action_size: action width; actions lie in [-1, 1].
       hidden: hidden layer widths.
+      activation: hidden activation, a name of guitar_jax.nets.ACTIVATIONS (files written before
+        this field existed load as "relu").
     """
 
     obs_size: int
     action_size: int
     hidden: Sequence[int] = (256, 256)
+    activation: str = "relu"
 
     @property
     def module(self):
-        return mlp(self.hidden, 2 * self.action_size)
+        return mlp(self.hidden, 2 * self.action_size, self.activation)
 
     def init(self, key: jax.Array) -> PolicyParams:
         net = self.module.init(key, jnp.zeros((1, self.obs_size)))
@@ -99,7 +102,7 @@ class SDEPolicyNetwork(PolicyNetwork):
 
     @property
     def module(self):
-        return SDEHead(tuple(self.hidden), self.action_size, self.log_std_init)
+        return SDEHead(tuple(self.hidden), self.action_size, self.log_std_init, activation=self.activation)
 
     def _forward(self, params: PolicyParams, obs: jax.Array):
         x = running_statistics.normalize(obs, params.normalizer)

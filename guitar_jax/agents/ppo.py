@@ -38,7 +38,7 @@ from guitar_jax.agents import losses
 from guitar_jax.agents.critic import ValueNet
 from guitar_jax.agents.policy import PolicyNetwork, PolicyParams
 from guitar_jax.agents.sac import RewardFn, check_reward_fn, episode_metrics
-from guitar_jax.nets import tanh_gaussian_log_prob
+from guitar_jax.nets import ACTIVATIONS, tanh_gaussian_log_prob
 from guitar_jax.optim import make_optimizer
 
 
@@ -65,6 +65,12 @@ class PPOConfig:
     normalize_observations: bool = True  # brax running_statistics, in PolicyParams.normalizer
     policy_hidden: tuple[int, ...] = (32, 32, 32, 32)  # Brax's PPO policy
     value_hidden: tuple[int, ...] = (256, 256, 256, 256, 256)  # Brax's PPO value network
+    activation: str = "relu"  # hidden activation of both networks (Brax's PPO: "swish")
+    # Brax's orders, for comparison with its ppo.train (module docstring): the batch enters the
+    # observation statistics before the SGD epochs, and GAE is recomputed in every minibatch with
+    # the current value net, minibatches being whole unrolls.
+    normalize_first: bool = False
+    gae_per_minibatch: bool = False
 
     def validate(self) -> None:
         for name in ("unroll_length", "num_unrolls", "num_minibatches", "num_updates_per_batch", "total_env_steps"):
@@ -80,6 +86,8 @@ class PPOConfig:
             raise ValueError(f"PPOConfig.learning_rate must be > 0 and finite, got {self.learning_rate}")
         if self.lr_schedule not in ("linear", "constant"):
             raise ValueError(f"PPOConfig.lr_schedule must be 'linear' or 'constant', got {self.lr_schedule!r}")
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"PPOConfig.activation must be one of {', '.join(ACTIVATIONS)}, got {self.activation!r}")
 
 
 @flax.struct.dataclass
@@ -165,10 +173,16 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
             f"= {batch} transitions; change num_minibatches, num_unrolls, unroll_length or num_envs"
         )
     minibatch = batch // cfg.num_minibatches
+    sequences = cfg.num_unrolls * num_envs  # unrolls of unroll_length steps in a batch
+    if cfg.gae_per_minibatch and sequences % cfg.num_minibatches:
+        raise ValueError(
+            f"PPOConfig.gae_per_minibatch: num_minibatches={cfg.num_minibatches} must divide the batch's "
+            f"num_unrolls * num_envs = {cfg.num_unrolls} * {num_envs} = {sequences} unrolls; change num_minibatches, "
+            f"num_unrolls or num_envs")
     check_reward_fn(reward_fn, reward_params, obs_size, action_size, batch)
 
-    network = PolicyNetwork(obs_size, action_size, tuple(cfg.policy_hidden))
-    value_net = ValueNet(hidden=tuple(cfg.value_hidden))
+    network = PolicyNetwork(obs_size, action_size, tuple(cfg.policy_hidden), cfg.activation)
+    value_net = ValueNet(hidden=tuple(cfg.value_hidden), activation=cfg.activation)
     updates_per_step = cfg.num_updates_per_batch * cfg.num_minibatches
     decay = max(1, cfg.total_env_steps // batch * updates_per_step) if cfg.lr_schedule == "linear" else None
     opt = make_optimizer(cfg.learning_rate, decay_steps=decay, optimistic=cfg.optimistic, max_grad_norm=cfg.max_grad_norm)
@@ -211,9 +225,24 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         env_state, (data, (dones, rets, lens)) = jax.lax.scan(unroll, env_state, jax.random.split(key, cfg.num_unrolls))
         return env_state, data, episode_metrics(dones, rets, lens)
 
+    def minibatch_gae(value_params, normalizer, mb):
+        """Brax's order: (advantage, target) of minibatch `mb` of whole unrolls ([M, T, ...]) from
+        the current value net, flattened to [M * T] with the rest of mb."""
+        v = lambda x: value_net.apply(value_params, running_statistics.normalize(x, normalizer))
+        gae_mt = jax.vmap(losses.gae, in_axes=(0, 0, 0, 0, 0, None, None))
+        adv, target = gae_mt(mb["reward"], v(mb["obs"]), v(mb["next_obs"]), mb["discount"], mb["done"],
+                             cfg.gamma, cfg.gae_lambda)
+        flat_mt = lambda x: x.reshape((-1,) + x.shape[2:])
+        keep = ("obs", "raw_action", "log_prob")
+        return {**{k: flat_mt(mb[k]) for k in keep}, "advantage": flat_mt(adv), "target": flat_mt(target)}
+
     def loss_fn(params, normalizer, mb, key):
-        """mb: dict of flat [M, ...] arrays (obs, raw_action, log_prob, advantage, target)."""
+        """mb: dict of flat [M, ...] arrays (obs, raw_action, log_prob, advantage, target), or with
+        gae_per_minibatch of [M, T, ...] unrolls (obs, next_obs, raw_action, log_prob, reward,
+        discount, done)."""
         net_params, value_params = params
+        if cfg.gae_per_minibatch:
+            mb = minibatch_gae(value_params, normalizer, mb)
         policy = PolicyParams(normalizer=normalizer, network=net_params)
         mean, log_std = network.distribution(policy, mb["obs"])
         log_prob = tanh_gaussian_log_prob(mb["raw_action"], mean, log_std)
@@ -248,17 +277,28 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         reward = cfg.reward_scale * reward
 
         # SGD uses the normaliser the rollout was collected with, so the first minibatch's ratio
-        # is exactly 1; the batch enters the statistics afterwards, for the next rollout.
+        # is exactly 1; the batch enters the statistics afterwards, for the next rollout
+        # (normalize_first: before, as Brax does).
         normalizer = state.policy.normalizer
+        if cfg.normalize_first and cfg.normalize_observations:
+            normalizer = running_statistics.update(normalizer, data.obs)
         norm = lambda x: running_statistics.normalize(x, normalizer)
         values = value_net.apply(state.value, norm(data.obs))
-        next_values = value_net.apply(state.value, norm(data.next_obs))
-        # GAE over the time axis (1) of every (unroll, env) pair.
-        gae_tb = jax.vmap(losses.gae, in_axes=(1, 1, 1, 1, 1, None, None), out_axes=1)  # over envs: [T, B]
-        gae_utb = jax.vmap(gae_tb, in_axes=(0, 0, 0, 0, 0, None, None))  # over unrolls: [U, T, B]
-        adv, target = gae_utb(reward, values, next_values, data.discount, data.done, cfg.gamma, cfg.gae_lambda)
-        sgd_data = {"obs": flat(data.obs), "raw_action": flat(data.raw_action), "log_prob": flat(data.log_prob),
-                    "advantage": flat(adv), "target": flat(target)}
+        if cfg.gae_per_minibatch:  # whole unrolls [U * B, T, ...]; GAE inside every minibatch
+            seq = lambda x: jnp.swapaxes(x, 1, 2).reshape((sequences, cfg.unroll_length) + x.shape[3:])
+            sgd_data = {"obs": seq(data.obs), "next_obs": seq(data.next_obs), "raw_action": seq(data.raw_action),
+                        "log_prob": seq(data.log_prob), "reward": seq(reward), "discount": seq(data.discount),
+                        "done": seq(data.done)}
+            rows, per_mb = sequences, sequences // cfg.num_minibatches
+        else:
+            next_values = value_net.apply(state.value, norm(data.next_obs))
+            # GAE over the time axis (1) of every (unroll, env) pair.
+            gae_tb = jax.vmap(losses.gae, in_axes=(1, 1, 1, 1, 1, None, None), out_axes=1)  # over envs: [T, B]
+            gae_utb = jax.vmap(gae_tb, in_axes=(0, 0, 0, 0, 0, None, None))  # over unrolls: [U, T, B]
+            adv, target = gae_utb(reward, values, next_values, data.discount, data.done, cfg.gamma, cfg.gae_lambda)
+            sgd_data = {"obs": flat(data.obs), "raw_action": flat(data.raw_action), "log_prob": flat(data.log_prob),
+                        "advantage": flat(adv), "target": flat(target)}
+            rows, per_mb = batch, minibatch
 
         def minibatch_step(carry, mb_and_key):
             params, opt_state = carry
@@ -269,9 +309,9 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
 
         def epoch(carry, k):
             k_perm, k_mb = jax.random.split(k)
-            perm = jax.random.permutation(k_perm, batch)
+            perm = jax.random.permutation(k_perm, rows)
             shuffled = jax.tree_util.tree_map(
-                lambda x: jnp.take(x, perm, axis=0).reshape((cfg.num_minibatches, minibatch) + x.shape[1:]), sgd_data
+                lambda x: jnp.take(x, perm, axis=0).reshape((cfg.num_minibatches, per_mb) + x.shape[1:]), sgd_data
             )
             return jax.lax.scan(minibatch_step, carry, (shuffled, jax.random.split(k_mb, cfg.num_minibatches)))
 
@@ -279,7 +319,7 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
             epoch, ((state.policy.network, state.value), state.opt), jax.random.split(k_sgd, cfg.num_updates_per_batch)
         )
         metrics = jax.tree_util.tree_map(jnp.mean, metrics)
-        if cfg.normalize_observations:
+        if cfg.normalize_observations and not cfg.normalize_first:
             normalizer = running_statistics.update(normalizer, data.obs)
         env_steps = state.env_steps + batch
         metrics = {**metrics, **ep_metrics, "train/env_steps": env_steps, "train/reward": jnp.mean(reward),
