@@ -21,6 +21,9 @@ single transitions; V of the true next observation is used at time-limit truncat
 zeroes those steps' advantages instead); and the normaliser is updated after the SGD epochs,
 not before, so the behaviour log-probabilities match the policy being optimised (in Brax's
 order the normaliser moves between acting and the first minibatch, so that ratio is not 1).
+Networks are ReLU (Brax's PPO: swish). Each of these has a switch (PPOConfig.activation,
+normalize_first, gae_per_minibatch; minibatches are then whole unrolls, as Brax's), so that
+benchmarks/ppo_variants.py can tell which of them changes learning against Brax's ppo.train.
 """
 
 import dataclasses
