@@ -3,7 +3,8 @@
 Runs `python -m guitar_jax.run` in this process with the given arguments, then reads its run
 folder: references.json (pi*'s return and the random policy's, measured by the run itself on the
 learner env) and metrics.jsonl (one row per evaluation with `time/wall_s`, seconds since the
-run started, compiles included). Reports the first evaluation whose mean return over seeds
+run started, compiles included; the summary's references_s says how many of them went to the
+references, which the report also subtracts). Reports the first evaluation whose mean return over seeds
 reaches `random + frac * (pi* - random)` (`--normalised`, the default) or `frac * pi*`
 (`--plain`), with its env steps and wall-clock; "not reached" when no evaluation does.
 
@@ -69,13 +70,17 @@ def main(argv=None) -> int:
     summary = json.loads((run_dir / "summary.json").read_text())
     target = target_of(references, args.frac, not args.plain)
     hit = crossing(rows, target)
+    ref_s = summary.get("references_s", 0.0)
+    if hit:
+        hit["wall_s_after_references"] = hit["wall_s"] - ref_s
     result = {"command": "python benchmarks/time_to_target.py " + " ".join(argv), "run_dir": str(run_dir),
               "frac": args.frac, "normalised": not args.plain, "target_return": target, "references": references,
               "reached": hit, "summary": summary,
               "curve": [(r["train/env_steps"], r["time/wall_s"], r["eval/return"]) for r in rows]}
     path = write_result("time_to_target", result)
     if hit:
-        print(f"reached {target:.1f} ({args.frac:.0%} of pi* {references['pi*']:.1f}) after {hit['wall_s']:.0f} s, "
+        print(f"reached {target:.1f} ({args.frac:.0%} of pi* {references['pi*']:.1f}) after {hit['wall_s']:.0f} s "
+              f"({hit['wall_s_after_references']:.0f} s after the {ref_s:.0f} s of reference evaluations and BC fit), "
               f"{hit['env_steps']:,} env steps (return {hit['return']:.1f}) on {summary['device']}; wrote {path}")
     else:
         best = max((r["eval/return"] for r in rows), default=float("nan"))

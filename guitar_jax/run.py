@@ -169,6 +169,9 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
     else:
         references = reference_returns(exp, k_ref, with_bc=cfg.algo not in ("bc", "bc_mix"))
         ref_path.write_text(json.dumps(references, indent=2))
+    # The references (evaluations of pi*, the expert and random, and a BC fit) are not training:
+    # time_to_target.py reports wall-clock with and without them.
+    references_s = time.time() - t_start
 
     stopped_by = "steps"
     if cfg.algo in ("bc", "bc_mix"):
@@ -234,7 +237,7 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
         "learner_success": last.get("eval/success"),
         "expert_return": references.get("expert"), "pi_star_return": references.get("pi*"),
         "bc_return": references.get("bc"), "random_return": references.get("random"),
-        "wall_clock_s": time.time() - t_start, "device": jax.devices()[0].device_kind,
+        "wall_clock_s": time.time() - t_start, "references_s": references_s, "device": jax.devices()[0].device_kind,
         "xla_flags": os.environ.get("XLA_FLAGS", ""),  # guitar_jax/_xla_flags.py sets one on CPU
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
