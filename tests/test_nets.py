@@ -1,23 +1,14 @@
-"""The critic's two-input first layer is the Dense of the concatenation, only cheaper to differentiate."""
+"""The critic's two-input first layer is the Dense of the concatenation, only cheaper to
+differentiate; SAC picks it where that pays. Policy sampling from given noise."""
 
-import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from guitar_jax.agents.critic import QEnsemble
-from guitar_jax.nets import MLP
 
 OBS, ACT, B = 270, 17, 64  # humanoid's sizes
-
-
-class ConcatenatedQ(nn.Module):
-    """The former critic: one Dense over concatenate([obs, action])."""
-
-    @nn.compact
-    def __call__(self, obs, action):
-        x = jnp.concatenate([obs, action], axis=-1)
-        return jnp.concatenate([MLP(layer_sizes=(256, 256, 1), name=f"q_{i}")(x) for i in range(2)], axis=-1)
+SPLIT, CONCAT = QEnsemble(split_input=True), QEnsemble(split_input=False)
 
 
 def _inputs():
@@ -27,19 +18,18 @@ def _inputs():
 
 def test_two_input_critic_has_the_concatenated_critics_parameters_and_values():
     obs, action = _inputs()
-    params = QEnsemble().init(jax.random.key(0), obs, action)
-    former = ConcatenatedQ().init(jax.random.key(0), obs, action)
-    # Same tree, shapes and initial values: checkpoints and seeds mean what they meant.
-    jax.tree_util.tree_map(np.testing.assert_array_equal, params, former)
-    np.testing.assert_allclose(QEnsemble().apply(params, obs, action), ConcatenatedQ().apply(params, obs, action),
-                               rtol=1e-5, atol=1e-5)
+    params = SPLIT.init(jax.random.key(0), obs, action)
+    concatenated = CONCAT.init(jax.random.key(0), obs, action)
+    # Same tree, shapes and initial values: checkpoints and seeds mean the same with either input.
+    jax.tree_util.tree_map(np.testing.assert_array_equal, params, concatenated)
+    np.testing.assert_allclose(SPLIT.apply(params, obs, action), CONCAT.apply(params, obs, action), rtol=1e-5, atol=1e-5)
     grad = lambda q: jax.grad(lambda a: jnp.sum(jnp.min(q.apply(params, obs, a), axis=-1)))(action)
-    np.testing.assert_allclose(grad(QEnsemble()), grad(ConcatenatedQ()), rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(grad(SPLIT), grad(CONCAT), rtol=1e-4, atol=1e-6)
 
 
 def test_action_gradient_skips_the_observation_rows():
     obs, action = _inputs()
-    params = QEnsemble().init(jax.random.key(0), obs, action)
+    params = SPLIT.init(jax.random.key(0), obs, action)
 
     def flops(q):
         f = jax.jit(jax.grad(lambda a: jnp.sum(jnp.min(q.apply(params, obs, a), axis=-1))))
@@ -48,7 +38,15 @@ def test_action_gradient_skips_the_observation_rows():
 
     # Forward + backward to the input: the first layer's backward is B x 256 x ACT, not x (OBS + ACT).
     saved = 2 * 2 * B * 256 * OBS  # 2 critics, 2 FLOPs per multiply-add
-    assert flops(ConcatenatedQ()) - flops(QEnsemble()) >= 0.9 * saved
+    assert flops(CONCAT) - flops(SPLIT) >= 0.9 * saved
+
+
+def test_sac_splits_the_critic_input_for_wide_observations_only():
+    from guitar_jax.agents import sac
+
+    cfg = sac.SACConfig(batch_size=8, grad_steps=1, hidden=(16, 16))
+    assert sac.make_learning(cfg, 270, 17).critic.split_input  # humanoid: split was 6% faster
+    assert not sac.make_learning(cfg, 27, 8).critic.split_input  # ant: concatenated was 10% faster
 
 
 def test_sample_is_sample_from_noise_of_its_own_normal_draw():

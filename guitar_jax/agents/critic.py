@@ -21,18 +21,34 @@ class QEnsemble(nn.Module):
     Attributes:
       hidden: hidden widths of each critic.
       n: number of critics (2 for SAC's clipped double Q).
+      split_input: feed obs and action as two inputs of the first layer (ConcatDense: dQ/da
+        without the obs rows) instead of their concatenation; the params are the same either way.
+        `split_input_pays` says when it is faster.
 
     Call: obs [..., obs], action [..., act] -> q [..., n].
     """
 
     hidden: Sequence[int] = (256, 256)
     n: int = 2
+    split_input: bool = False
 
     @nn.compact
     def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
         sizes = tuple(self.hidden) + (1,)
-        # Two inputs, not their concatenation: see ConcatDense (dQ/da without the obs rows).
-        return jnp.concatenate([MLP(layer_sizes=sizes, name=f"q_{i}")(obs, action) for i in range(self.n)], axis=-1)
+        inputs = (obs, action) if self.split_input else (jnp.concatenate([obs, action], axis=-1),)
+        return jnp.concatenate([MLP(layer_sizes=sizes, name=f"q_{i}")(*inputs) for i in range(self.n)], axis=-1)
+
+
+# Split the critic's input above this many obs columns. Measured with the SAC update at batch 256,
+# 2 x 256 (same process, alternated, best of 8 rounds; 2-core Xeon, 2026-12-15): Ant (27 obs, 8
+# actions) 248 upd/s split vs 273 concatenated; Humanoid (270, 17) 181 split vs 170 concatenated.
+# Split pays a second, thin dot per forward and backward; concatenated, the actor's dQ/da also
+# computes dQ/dobs, which grows with obs. Between 27 and 270 it is unmeasured.
+SPLIT_INPUT_MIN_OBS = 128
+
+
+def split_input_pays(obs_size: int) -> bool:
+    return obs_size > SPLIT_INPUT_MIN_OBS
 
 
 class ValueNet(nn.Module):

@@ -40,7 +40,7 @@ import optax
 from brax.training.acme import running_statistics
 
 from guitar_jax.agents import replay as replay_lib
-from guitar_jax.agents.critic import QEnsemble
+from guitar_jax.agents.critic import QEnsemble, split_input_pays
 from guitar_jax.agents.losses import polyak, soft_q_target
 from guitar_jax.agents.policy import PolicyNetwork, PolicyParams, SDEPolicyNetwork
 from guitar_jax.optim import make_optimizer
@@ -194,7 +194,7 @@ def make_learning(
         network = SDEPolicyNetwork(obs_size, action_size, tuple(cfg.hidden), log_std_init=cfg.gsde_log_std_init)
     else:
         network = PolicyNetwork(obs_size, action_size, tuple(cfg.hidden))
-    critic = QEnsemble(hidden=tuple(cfg.hidden), n=cfg.n_critics)
+    critic = QEnsemble(hidden=tuple(cfg.hidden), n=cfg.n_critics, split_input=split_input_pays(obs_size))
     decay = decay_steps if cfg.lr_schedule == "linear" else None
     opt_kw = dict(decay_steps=decay, max_grad_norm=cfg.max_grad_norm)
     policy_opt = make_optimizer(cfg.learning_rate, optimistic=cfg.optimistic, **opt_kw)
