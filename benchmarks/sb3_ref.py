@@ -20,6 +20,7 @@ import json
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 SKIP = "skipped: pip install -e .[bench]"
 GYM_IDS = {"ant": "Ant-v5", "humanoid": "Humanoid-v5"}
@@ -123,7 +124,8 @@ def measure_subprocess(gym_id: str, timed_steps: int, learning_starts: int | Non
     cmd = [sys.executable, "-m", "benchmarks.sb3_ref", "--env", gym_id, "--timed-steps", str(timed_steps), "--json"]
     if learning_starts is not None:
         cmd += ["--learning-starts", str(learning_starts)]
-    done = subprocess.run(cmd, capture_output=True, text=True)
+    root = Path(__file__).resolve().parent.parent  # where `-m benchmarks.sb3_ref` resolves, whatever the cwd
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=root)
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed ({done.returncode}):\n{done.stderr[-2000:]}")
     return json.loads(done.stdout.strip().splitlines()[-1])
