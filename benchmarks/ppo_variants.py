@@ -29,24 +29,6 @@ VARIANTS = {
 }
 
 
-def run_variant(env, budget, overrides: dict, seed: int) -> dict:
-    from guitar_jax.agents import ppo
-    from guitar_jax.envs.wrapper import TrainEnv
-
-    try:
-        from benchmarks.vs_brax import train_ours
-    except ImportError:  # run as a script
-        from vs_brax import train_ours
-
-    cfg = ppo.PPOConfig(
-        unroll_length=budget.ppo_unroll, num_unrolls=budget.ppo_unrolls, num_minibatches=budget.ppo_minibatches,
-        num_updates_per_batch=budget.ppo_epochs, policy_hidden=budget.ppo_policy_hidden,
-        value_hidden=budget.ppo_value_hidden, **overrides)
-    agent = ppo.make(cfg, TrainEnv(env, num_envs=budget.ppo_envs))
-    per_call = budget.ppo_envs * budget.ppo_unroll * budget.ppo_unrolls
-    return train_ours(agent, env, budget.ppo_steps, per_call, budget, seed, env.episode_length)
-
-
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", required=True)
@@ -60,10 +42,10 @@ def main(argv=None):
     import guitar_jax as gj
 
     try:
-        from benchmarks.vs_brax import SMOKE, Budget
-    except ImportError:
-        from vs_brax import SMOKE, Budget
-    budget = dataclasses.replace(SMOKE if args.smoke else Budget(), ppo_steps=SMOKE.ppo_steps if args.smoke else args.steps)
+        from benchmarks.vs_brax import SMOKE, Budget, ours_ppo
+    except ImportError:  # run as a script
+        from vs_brax import SMOKE, Budget, ours_ppo
+    budget = SMOKE if args.smoke else dataclasses.replace(Budget(), ppo_steps=args.steps)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     env = gj.make_env(args.env)
@@ -72,7 +54,7 @@ def main(argv=None):
         for name in args.variants:
             print(f"ppo variant {name} {VARIANTS[name]} seed {seed}", flush=True)
             t0 = time.perf_counter()
-            res = run_variant(env, budget, VARIANTS[name], seed)
+            res = ours_ppo(env, budget, seed, **VARIANTS[name])
             res.update(variant=name, overrides=VARIANTS[name], seed=seed, env=args.env,
                        total_walltime_s=time.perf_counter() - t0)
             (out / f"{name}-s{seed}.json").write_text(json.dumps(res, indent=2))

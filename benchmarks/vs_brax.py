@@ -94,13 +94,15 @@ def train_ours(agent, env, total_steps, steps_per_call, budget, seed, episode_le
     return {"curve": curve, "final_return": curve[-1][1], "steady_sps": steady, "train_walltime_s": train_time}
 
 
-def ours_ppo(env, b: Budget, seed):
+def ours_ppo(env, b: Budget, seed, **overrides):
+    """overrides: further PPOConfig fields (benchmarks/ppo_variants.py's switches)."""
     from guitar_jax.agents import ppo
     from guitar_jax.envs.wrapper import TrainEnv
 
     cfg = ppo.PPOConfig(
         unroll_length=b.ppo_unroll, num_unrolls=b.ppo_unrolls, num_minibatches=b.ppo_minibatches,
         num_updates_per_batch=b.ppo_epochs, policy_hidden=b.ppo_policy_hidden, value_hidden=b.ppo_value_hidden,
+        **overrides,
     )
     agent = ppo.make(cfg, TrainEnv(env, num_envs=b.ppo_envs))
     per_call = b.ppo_envs * b.ppo_unroll * b.ppo_unrolls

@@ -164,14 +164,15 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
     _, k_ref, k_init, k_eval = jax.random.split(key, 4)
     exp, algo, init, chunk, evaluator, per_eval = _program(cfg)
     ref_path = run_dir / "references.json"
+    # The references (evaluations of pi*, the expert and random, and a BC fit) are not training:
+    # time_to_target.py reports wall-clock with and without them.
+    t_ref = time.time()
     if ref_path.exists():
         references = json.loads(ref_path.read_text())
     else:
         references = reference_returns(exp, k_ref, with_bc=cfg.algo not in ("bc", "bc_mix"))
         ref_path.write_text(json.dumps(references, indent=2))
-    # The references (evaluations of pi*, the expert and random, and a BC fit) are not training:
-    # time_to_target.py reports wall-clock with and without them.
-    references_s = time.time() - t_start
+    references_s = time.time() - t_ref
 
     stopped_by = "steps"
     if cfg.algo in ("bc", "bc_mix"):

@@ -113,11 +113,10 @@ def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: f
             break
     wall = time.perf_counter() - t0
     params = agent.policy(state)
-    calls = prior["calls"] + 1
+    totals = {"calls": prior["calls"] + 1, "wall_clock_s": prior["wall_clock_s"] + wall,
+              "compile_s": prior["compile_s"] + compile_s}
     if state_dir is not None:
-        resume.save(Path(state_dir), name, state, {"name": name, "fingerprint": env.fingerprint, "calls": calls,
-                                                   "wall_clock_s": prior["wall_clock_s"] + wall,
-                                                   "compile_s": prior["compile_s"] + compile_s})
+        resume.save(Path(state_dir), name, state, {"name": name, "fingerprint": env.fingerprint, **totals})
 
     evaluate = make_evaluator(env, agent.network, recipe.eval_episodes)
     ev = jax.device_get(evaluate(params, jax.random.key(seed + 1)))
@@ -131,8 +130,8 @@ def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: f
         "command": " ".join(["python -m guitar_jax.experts.train"] + sys.argv[1:]) if sys.argv[0].endswith("train.py")
         else f"guitar_jax.experts.train.train({name!r}, seed={seed})",
         "seed": seed, "env_steps": int(state.env_steps), "stopped_by": stopped,
-        "wall_clock_s": round(prior["wall_clock_s"] + wall, 1), "compile_s": round(prior["compile_s"] + compile_s, 1),
-        "calls": calls, "device": f"{device.platform}: {device.device_kind}",
+        "wall_clock_s": round(totals["wall_clock_s"], 1), "compile_s": round(totals["compile_s"], 1),
+        "calls": totals["calls"], "device": f"{device.platform}: {device.device_kind}",
         "date": datetime.date.today().isoformat(), "recipe": _recipe_dict(recipe),
         "eval_episodes": recipe.eval_episodes,
         "eval_return": float(ev["eval/return"]), "eval_return_std": float(ev["eval/return_std"]),
