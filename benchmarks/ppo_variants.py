@@ -2,8 +2,8 @@
 
 benchmarks/vs_brax.py found our PPO behind Brax's at the same budget (H100, 2026-12-15, 20M env
 steps: ours 934-1361, Brax 2639-2860). PPOConfig has switches for the differences: Brax's swish
-activation, its observation-statistics order (normalize_first) and GAE recomputed in every
-minibatch of whole unrolls (gae_per_minibatch). This trains our PPO on vs_brax.py's budget and
+activation, its observation-statistics order (normalize_first), GAE recomputed in every
+minibatch of whole unrolls (gae_per_minibatch) and its advantage estimator (advantage="brax"). This trains our PPO on vs_brax.py's budget and
 evaluation with each variant, seeds outermost, writing <out>/<variant>-s<seed>.json after every
 run (so a run cut by a time limit keeps what finished):
 
@@ -19,12 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-BRAX = {"activation": "swish", "normalize_first": True, "gae_per_minibatch": True}
+BRAX = {"activation": "swish", "normalize_first": True, "gae_per_minibatch": True, "advantage": "brax"}
 VARIANTS = {
     "ours": {},
     "swish": {"activation": "swish"},
     "normalize_first": {"normalize_first": True},
     "gae_per_minibatch": {"gae_per_minibatch": True},
+    "brax_advantage": {"advantage": "brax"},
+    "swish_normalize_first": {"activation": "swish", "normalize_first": True},
     "brax_all": BRAX,
 }
 

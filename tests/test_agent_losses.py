@@ -35,6 +35,24 @@ def test_gae_termination_and_truncation():
     np.testing.assert_allclose(adv, [1.8 + 0.45 * 0.7, 0.7, 2.6], rtol=1e-6)
 
 
+def test_lambda_return_advantage_by_hand():
+    # The numbers of test_gae_three_steps_by_hand: returns G = [3.6415, 3.87, 5.6];
+    # A0 = 1 + 0.9 * 3.87 - 1 = 3.483, A1 = 0 + 0.9 * 5.6 - 2 = 3.04, A2 = 2 + 0.9 * 4 - 3 = 2.6.
+    r = jnp.array([1.0, 0.0, 2.0])
+    v = jnp.array([1.0, 2.0, 3.0])
+    nv = jnp.array([2.0, 3.0, 4.0])
+    adv, ret = losses.lambda_return_advantage(r, v, nv, jnp.ones(3), jnp.zeros(3), 0.9, 0.5)
+    np.testing.assert_allclose(adv, [3.483, 3.04, 2.6], rtol=1e-6)
+    np.testing.assert_allclose(ret, [3.6415, 3.87, 5.6], rtol=1e-6)
+    # Step 0 truncated: A0 bootstraps from V(s'_0) = 2, not from G1: 1 + 0.9 * 2 - 1 = 1.8.
+    # Step 1 terminates: A1 = 0 - 2 = -2 (and A0 = 1 + 0.9 * G1 - 1, G1 = V(s_1) + (-2) = 0).
+    adv, _ = losses.lambda_return_advantage(r, v, nv, jnp.ones(3), jnp.array([1.0, 0.0, 0.0]), 0.9, 0.5)
+    np.testing.assert_allclose(adv, [1.8, 3.04, 2.6], rtol=1e-6)
+    adv, _ = losses.lambda_return_advantage(r, v, nv, jnp.array([1.0, 0.0, 1.0]), jnp.array([0.0, 1.0, 0.0]),
+                                            0.9, 0.5)
+    np.testing.assert_allclose(adv, [0.0, -2.0, 2.6], atol=1e-6)
+
+
 def test_gae_rank_assert():
     with pytest.raises(AssertionError):
         losses.gae(jnp.ones((3, 2)), jnp.ones((3, 2)), jnp.ones((3, 2)), jnp.ones((3, 2)), jnp.ones((3, 2)), 0.9, 0.5)

@@ -96,6 +96,8 @@ def test_bad_sizes_fail_at_make():
         ppo.make(ppo.PPOConfig(unroll_length=5, num_unrolls=1, num_minibatches=5), venv, wrong, {})
     with pytest.raises(ValueError, match="gae_lambda"):
         ppo.make(ppo.PPOConfig(gae_lambda=1.5), venv)
+    with pytest.raises(ValueError, match="advantage must be one of gae, brax, got 'vtrace'"):
+        ppo.make(ppo.PPOConfig(advantage="vtrace"), venv)
     with pytest.raises(ValueError, match="activation must be one of relu, swish, tanh, got 'gelu'"):
         ppo.make(ppo.PPOConfig(activation="gelu"), venv)
     with pytest.raises(ValueError, match=r"gae_per_minibatch: num_minibatches=5 .* 1 \* 6 = 6 unrolls"):

@@ -82,6 +82,30 @@ def gae(
     return adv, jax.lax.stop_gradient(adv + values)
 
 
+def lambda_return_advantage(
+    rewards: jax.Array,
+    values: jax.Array,
+    next_values: jax.Array,
+    discounts: jax.Array,
+    dones: jax.Array,
+    gamma: float,
+    lam: float,
+) -> tuple[jax.Array, jax.Array]:
+    """Brax's PPO advantage (brax.training.agents.ppo.losses.compute_gae): a one-step advantage on
+    the lambda-returns, A_t = r_t + gamma * d_t * G_{t+1} - V(s_t), where G = `gae`'s returns and
+    G_{t+1} is V(s'_t) where the episode ended at t or the unroll does. Equivalently
+    A_t = delta_t + sum_{k>=1} gamma^k lam^(k-1) delta_{t+k}: GAE with the weight of every later
+    delta divided by lam. At a truncation it bootstraps from V(s'_t) (Brax zeroes the step).
+
+    Same arguments and shapes as `gae`; returns (advantages [T], returns [T]), the returns being `gae`'s.
+    """
+    _, returns = gae(rewards, values, next_values, discounts, dones, gamma, lam)
+    following = jnp.concatenate([returns[1:], next_values[-1:]])
+    following = jnp.where(dones > 0, next_values, following)
+    adv = rewards + gamma * discounts * following - values
+    return jax.lax.stop_gradient(adv), returns
+
+
 def ppo_clip_loss(log_prob: jax.Array, old_log_prob: jax.Array, advantage: jax.Array, epsilon: float) -> jax.Array:
     """PPO's clipped surrogate for one sample, as a loss (to minimise).
 

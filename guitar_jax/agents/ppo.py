@@ -21,8 +21,9 @@ single transitions; V of the true next observation is used at time-limit truncat
 zeroes those steps' advantages instead); and the normaliser is updated after the SGD epochs,
 not before, so the behaviour log-probabilities match the policy being optimised (in Brax's
 order the normaliser moves between acting and the first minibatch, so that ratio is not 1).
-Networks are ReLU (Brax's PPO: swish). Each of these has a switch (PPOConfig.activation,
-normalize_first, gae_per_minibatch; minibatches are then whole unrolls, as Brax's), so that
+Networks are ReLU (Brax's PPO: swish), and the advantages GAE's (Brax's: a one-step advantage on
+the lambda-returns). Each of these has a switch (PPOConfig.activation, normalize_first,
+gae_per_minibatch (minibatches are then whole unrolls, as Brax's), advantage), so that
 benchmarks/ppo_variants.py can tell which of them changes learning against Brax's ppo.train.
 """
 
@@ -43,6 +44,9 @@ from guitar_jax.agents.policy import PolicyNetwork, PolicyParams
 from guitar_jax.agents.sac import RewardFn, check_reward_fn, episode_metrics
 from guitar_jax.nets import ACTIVATIONS, tanh_gaussian_log_prob
 from guitar_jax.optim import make_optimizer
+
+
+ADVANTAGES = {"gae": losses.gae, "brax": losses.lambda_return_advantage}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,6 +78,9 @@ class PPOConfig:
     # the current value net, minibatches being whole unrolls.
     normalize_first: bool = False
     gae_per_minibatch: bool = False
+    # "gae": A = GAE(lambda); "brax": Brax's one-step advantage on the lambda-returns
+    # (losses.lambda_return_advantage). The value targets are the lambda-returns either way.
+    advantage: str = "gae"
 
     def validate(self) -> None:
         for name in ("unroll_length", "num_unrolls", "num_minibatches", "num_updates_per_batch", "total_env_steps"):
@@ -89,6 +96,8 @@ class PPOConfig:
             raise ValueError(f"PPOConfig.learning_rate must be > 0 and finite, got {self.learning_rate}")
         if self.lr_schedule not in ("linear", "constant"):
             raise ValueError(f"PPOConfig.lr_schedule must be 'linear' or 'constant', got {self.lr_schedule!r}")
+        if self.advantage not in ADVANTAGES:
+            raise ValueError(f"PPOConfig.advantage must be one of {', '.join(ADVANTAGES)}, got {self.advantage!r}")
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"PPOConfig.activation must be one of {', '.join(ACTIVATIONS)}, got {self.activation!r}")
 
@@ -184,6 +193,7 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
             f"num_unrolls or num_envs")
     check_reward_fn(reward_fn, reward_params, obs_size, action_size, batch)
 
+    advantage_fn = ADVANTAGES[cfg.advantage]
     network = PolicyNetwork(obs_size, action_size, tuple(cfg.policy_hidden), cfg.activation)
     value_net = ValueNet(hidden=tuple(cfg.value_hidden), activation=cfg.activation)
     updates_per_step = cfg.num_updates_per_batch * cfg.num_minibatches
@@ -232,7 +242,7 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         """Brax's order: (advantage, target) of minibatch `mb` of whole unrolls ([M, T, ...]) from
         the current value net, flattened to [M * T] with the rest of mb."""
         v = lambda x: value_net.apply(value_params, running_statistics.normalize(x, normalizer))
-        gae_mt = jax.vmap(losses.gae, in_axes=(0, 0, 0, 0, 0, None, None))
+        gae_mt = jax.vmap(advantage_fn, in_axes=(0, 0, 0, 0, 0, None, None))
         adv, target = gae_mt(mb["reward"], v(mb["obs"]), v(mb["next_obs"]), mb["discount"], mb["done"],
                              cfg.gamma, cfg.gae_lambda)
         flat_mt = lambda x: x.reshape((-1,) + x.shape[2:])
@@ -296,7 +306,7 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         else:
             next_values = value_net.apply(state.value, norm(data.next_obs))
             # GAE over the time axis (1) of every (unroll, env) pair.
-            gae_tb = jax.vmap(losses.gae, in_axes=(1, 1, 1, 1, 1, None, None), out_axes=1)  # over envs: [T, B]
+            gae_tb = jax.vmap(advantage_fn, in_axes=(1, 1, 1, 1, 1, None, None), out_axes=1)  # over envs: [T, B]
             gae_utb = jax.vmap(gae_tb, in_axes=(0, 0, 0, 0, 0, None, None))  # over unrolls: [U, T, B]
             adv, target = gae_utb(reward, values, next_values, data.discount, data.done, cfg.gamma, cfg.gae_lambda)
             sgd_data = {"obs": flat(data.obs), "raw_action": flat(data.raw_action), "log_prob": flat(data.log_prob),
