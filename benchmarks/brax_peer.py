@@ -26,7 +26,9 @@ except ImportError:  # run as a script
 @dataclasses.dataclass(frozen=True)
 class PeerSizes:
     sac_envs: int = 16
-    chunks: int = 5  # timed chunks (= evaluations after the first) of each trainer; median of all but the first
+    # timed chunks (= evaluations after the first) of each trainer; median of all but the first.
+    # 7: row 5 pairs the GUITAR loop's rounds with Brax SAC's epochs 2-7 (6 pairs).
+    chunks: int = 7
     # One chunk: this many actor steps of all envs. 32 x 16 envs is ~3 s on 2 cores: 8 (~0.7 s)
     # left each side's median swinging 118-216 env steps/s within one run (2026-12-15).
     sac_chunk_calls: int = 32
@@ -58,7 +60,9 @@ def budget(s: PeerSizes) -> "vs_brax.Budget":
     )
 
 
-def measure(env_name: str, sizes: PeerSizes, algos=("sac", "ppo"), seed: int = 0) -> dict:
+def measure(env_name: str, sizes: PeerSizes, algos=("sac", "ppo"), seed: int = 0, between_brax_sac=None) -> dict:
+    """between_brax_sac: callable(i) run after each of Brax SAC's progress reports, untimed by it
+    (vs_brax.train_brax): the GUITAR loop's rounds of row 5 run there, in alternation with Brax's epochs."""
     vs_brax.install_brax_shim()
     import guitar_jax as gj
 
@@ -69,9 +73,10 @@ def measure(env_name: str, sizes: PeerSizes, algos=("sac", "ppo"), seed: int = 0
         res = {}
         for impl in ("ours", "brax"):
             print(f"  {algo} {impl} on {env_name}", flush=True)
-            r = vs_brax.RUNNERS[(algo, impl)](env, b, seed)
+            extra = {"between": between_brax_sac} if (algo, impl) == ("sac", "brax") and between_brax_sac else {}
+            r = vs_brax.RUNNERS[(algo, impl)](env, b, seed, **extra)
             res[impl] = {"steady_env_steps_per_s": r["steady_sps"], "train_walltime_s": r["train_walltime_s"],
-                         "curve": r["curve"]}
+                         "curve": r["curve"], "epoch_sps": r.get("epoch_sps")}
         if algo == "sac":
             res["num_envs"], res["grad_steps_per_actor_step"] = b.sac_envs, b.sac_grad_steps
             res["utd"] = b.sac_grad_steps / b.sac_envs

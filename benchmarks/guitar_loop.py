@@ -123,6 +123,17 @@ def split_call_and_overhead(lo: dict, hi: dict, start: int = 1) -> tuple[float, 
     return per_call, overhead
 
 
+def round_rates(lo: dict, hi: dict, num_envs: int, rounds) -> list[float]:
+    """The loop's env steps/s (project() at the paper's disc_every) from each alternation round
+    index in `rounds` alone: that round's (hi - lo) gives the solver call, its lo the overhead."""
+    rates = []
+    for i in rounds:
+        l, h = lo["times_s"][i], hi["times_s"][i]
+        per_call = max((h - l) / (hi["calls"] - lo["calls"]), 1e-9)
+        rates.append(project(num_envs, per_call, max(l - lo["calls"] * per_call, 0.0))["env_steps_per_s"])
+    return rates
+
+
 def summary(b: dict) -> dict:
     return {k: v for k, v in b.items() if k not in ("step", "state")}
 

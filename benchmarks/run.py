@@ -34,6 +34,8 @@ import sys
 import time
 import traceback
 
+import numpy as np
+
 ROW_NAMES = {"1": "env", "2": "update", "3": "loop", "4": "sb3", "5": "brax"}
 
 
@@ -278,52 +280,83 @@ def row_sb3(p: Profile, ctx: dict) -> tuple[dict, list]:
 
 
 # --- row 5 ------------------------------------------------------------------------------------
-def loop_brax_solver(p: Profile) -> dict:
-    """The GUITAR loop at compare_envs with SAC as Brax's sac.train runs it (Adam at a constant
-    lr, no gSDE; guitar_loop.BRAX_SOLVER): the like-for-like line against Brax's plain SAC,
-    compiled and timed right after it (its two budgets are freed after)."""
+def loop_budgets(p: Profile, ctx: dict) -> dict:
+    """The GUITAR loop's two compiled budgets (1 and 3 solver calls) at compare_envs on ant: with
+    the paper preset (kept from row 3, or measured now) and with SAC as Brax's sac.train runs it
+    (Adam at a constant lr, no gSDE; guitar_loop.BRAX_SOLVER), the like-for-like line."""
+    import guitar_jax as gj
     from benchmarks import guitar_loop
 
-    res = guitar_loop.measure("ant", [p.compare_envs], repeats=max(3, p.loop_repeats),
-                              overrides=guitar_loop.BRAX_SOLVER)
-    row = res["rows"][0]
-    return {**row, "env_steps_per_s": row["paper"]["env_steps_per_s"], "overrides": guitar_loop.BRAX_SOLVER}
+    loop_results(p, ctx, "ant", [p.compare_envs])
+    paper = ctx["builds"]["ant"]["builds"]
+    env = gj.make_env("ant")
+    expert, resets = guitar_loop.synthetic_expert(env), guitar_loop.reset_buffer(env)
+    brax_solver = [guitar_loop.build(env, "ant", p.compare_envs, k, expert, resets, guitar_loop.BRAX_SOLVER)
+                   for k in (paper[0]["calls"], paper[1]["calls"])]
+    return {"paper": paper, "brax_solver": brax_solver}
+
+
+def interleaved_loop_rates(loops: dict, rounds: list, epoch_sps: list, num_envs: int, warmup: int = 2) -> dict:
+    """Pairs the loop's round after Brax's epoch i with that epoch (i >= warmup: Brax's first epoch
+    compiles and its steady figure drops it too): per loop, the median over pairs of the loop's
+    env steps/s, of Brax's, and of their ratio. A burst of load on the shared machine then hits
+    both sides of a pair, where two trainers timed one after the other (this row until
+    2026-12-15) each met their own load: our ratio swung 0.72-1.15x between runs."""
+    from benchmarks import guitar_loop
+
+    pairs = [(starts, epoch_sps[i - 1]) for i, starts in rounds if i >= warmup and i - 1 < len(epoch_sps)]
+    out = {}
+    for name, (lo, hi) in loops.items():
+        rates = guitar_loop.round_rates(lo, hi, num_envs, [start[name] for start, _ in pairs])
+        ratios = [r / b for r, (_, b) in zip(rates, pairs)]
+        out[name] = {"env_steps_per_s": float(np.median(rates)), "brax_env_steps_per_s": float(np.median([b for _, b in pairs])),
+                     "ratio": float(np.median(ratios)), "rates": rates, "brax_epoch_sps": [b for _, b in pairs],
+                     "ratios": ratios, "disc_every": guitar_loop.project(num_envs, 1.0, 0.0)["disc_every"]}
+    return out
 
 
 def row_brax(p: Profile, ctx: dict) -> tuple[dict, list]:
-    from benchmarks import brax_peer
+    from benchmarks import brax_peer, guitar_loop
 
     sizes = brax_peer.PeerSizes(**p.peer)
     print(f"[5] Brax peer: {sizes}", flush=True)
     res = {}
+    table = []
+    cmd = "python -m benchmarks --only 5"
     if "sac" in p.peer_algos:
-        res.update(brax_peer.measure("ant", sizes, ("sac",)))
-        res["guitar_loop"] = loop_now(p, ctx, "ant")  # right after Brax SAC, under the same load
-        res["guitar_loop_brax_solver"] = loop_brax_solver(p)
+        loops = loop_budgets(p, ctx)
+        builds = loops["paper"] + loops["brax_solver"]
+        rounds = []  # (Brax progress report i, {loop: index in its times_s of the round run right after it})
+
+        def between(i):
+            rounds.append((i, {name: len(lo["times_s"]) for name, (lo, _) in loops.items()}))
+            for b in builds:
+                guitar_loop.run_once(b)
+
+        res.update(brax_peer.measure("ant", sizes, ("sac",), between_brax_sac=between))
+        r = res["sac"]
+        inter = interleaved_loop_rates(loops, rounds, r["brax"]["epoch_sps"], p.compare_envs)
+        res["guitar_loop_interleaved"] = inter
+        for b in loops["brax_solver"]:
+            b.pop("state", None), b.pop("step", None)  # frees its replay buffer
+        o, b = r["ours"]["steady_env_steps_per_s"], r["brax"]["steady_env_steps_per_s"]
+        table.append(table_row(f"5 plain SAC: ours vs Brax sac.train (ant, N={r['num_envs']}, UTD {r['utd']:g}; "
+                               "one after the other)", f"{_fmt(o)} env steps/s", f"{_fmt(b)} env steps/s (Brax)",
+                               o / b, "—", "python benchmarks/brax_peer.py --algos sac"))
+        for name, label in (("paper", "paper preset"), ("brax_solver", "Brax's SAC settings")):
+            x = inter[name]
+            table.append(table_row(
+                f"5 GUITAR loop, {label} (ant, N={p.compare_envs}) vs Brax SAC plain RL (N={r['num_envs']}), UTD 1, "
+                f"in alternation (median of {len(x['ratios'])} pairs)", f"{_fmt(x['env_steps_per_s'])} env steps/s",
+                f"{_fmt(x['brax_env_steps_per_s'])} env steps/s (Brax)", x["ratio"], ">= 1x", cmd, x["ratio"] >= 1))
     if "ppo" in p.peer_algos:
         res.update({k: v for k, v in brax_peer.measure("ant", sizes, ("ppo",)).items() if k == "ppo"})
-    table = []
-    cmd = "python benchmarks/brax_peer.py"
-    if "sac" in res:
-        r = res["sac"]
-        o, b = r["ours"]["steady_env_steps_per_s"], r["brax"]["steady_env_steps_per_s"]
-        table.append(table_row(f"5 plain SAC: ours vs Brax sac.train (ant, N={r['num_envs']}, UTD {r['utd']:g})",
-                               f"{_fmt(o)} env steps/s", f"{_fmt(b)} env steps/s (Brax)", o / b, "—", cmd))
-        ls = res["guitar_loop"]["env_steps_per_s"]
-        table.append(table_row(f"5 GUITAR loop, paper preset (ant, N={p.compare_envs}) vs Brax SAC plain RL "
-                               f"(N={r['num_envs']}), UTD 1", f"{_fmt(ls)} env steps/s", f"{_fmt(b)} env steps/s (Brax)",
-                               ls / b, ">= 1x", cmd, ls / b >= 1))
-        lb = res["guitar_loop_brax_solver"]["env_steps_per_s"]
-        table.append(table_row(f"5 GUITAR loop, Brax's SAC settings (ant, N={p.compare_envs}) vs Brax SAC plain RL "
-                               f"(N={r['num_envs']}), UTD 1", f"{_fmt(lb)} env steps/s", f"{_fmt(b)} env steps/s (Brax)",
-                               lb / b, ">= 1x", cmd + " ; python benchmarks/guitar_loop.py --envs 16 --brax-solver",
-                               lb / b >= 1))
     if "ppo" in res:
         r = res["ppo"]
         o, b = r["ours"]["steady_env_steps_per_s"], r["brax"]["steady_env_steps_per_s"]
         table.append(table_row(f"5 plain PPO: ours vs Brax ppo.train (ant, N={r['num_envs']}, batch {r['batch']}, "
                                f"{r['updates_per_batch']} updates/batch)", f"{_fmt(o)} env steps/s",
-                               f"{_fmt(b)} env steps/s (Brax)", o / b, "—", cmd))
+                               f"{_fmt(b)} env steps/s (Brax)", o / b, "—", "python benchmarks/brax_peer.py --algos ppo"))
     return res, table
 
 

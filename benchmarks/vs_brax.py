@@ -123,7 +123,10 @@ def ours_sac(env, b: Budget, seed):
 
 
 # --- brax -------------------------------------------------------------------------------------
-def train_brax(train_fn, b: Budget, total_steps):
+def train_brax(train_fn, b: Budget, total_steps, between=None):
+    """between: optional callable(i), run after Brax's i-th progress report (i = 0 before its first
+    epoch, then after every epoch), outside Brax's timing: benchmarks that time other work in
+    alternation with Brax's epochs hook in here."""
     curve, sps, walltime = [], [], 0.0
 
     def progress(step, metrics):
@@ -133,11 +136,14 @@ def train_brax(train_fn, b: Budget, total_steps):
             sps.append(float(metrics["training/sps"]))
             walltime = float(metrics.get("training/walltime", walltime))
         print(f"  brax step {int(step):>10d} return {curve[-1][1]:9.1f} sps {sps[-1] if sps else 0:9.0f}", flush=True)
+        if between is not None:
+            between(len(curve) - 1)
 
     train_fn(progress_fn=progress, num_timesteps=total_steps, num_evals=b.num_evals + 1,
              num_eval_envs=b.eval_episodes, deterministic_eval=True)
     steady = float(np.median(sps[1:])) if len(sps) > 1 else (sps[0] if sps else float("nan"))
-    return {"curve": curve, "final_return": curve[-1][1], "steady_sps": steady, "train_walltime_s": walltime}
+    return {"curve": curve, "final_return": curve[-1][1], "steady_sps": steady, "train_walltime_s": walltime,
+            "epoch_sps": sps}
 
 
 def brax_ppo(env, b: Budget, seed):
@@ -156,7 +162,7 @@ def brax_ppo(env, b: Budget, seed):
     return train_brax(fn, b, b.ppo_steps)
 
 
-def brax_sac(env, b: Budget, seed):
+def brax_sac(env, b: Budget, seed, between=None):
     from brax.training.agents.sac import networks as sac_networks
     from brax.training.agents.sac import train as sac_train
 
@@ -167,7 +173,7 @@ def brax_sac(env, b: Budget, seed):
         reward_scaling=1.0, tau=0.02, min_replay_size=b.sac_learning_starts, max_replay_size=b.sac_buffer,
         grad_updates_per_step=b.sac_grad_steps, network_factory=nets, seed=seed,
     )
-    return train_brax(fn, b, b.sac_steps)
+    return train_brax(fn, b, b.sac_steps, between)
 
 
 RUNNERS = {("ppo", "ours"): ours_ppo, ("ppo", "brax"): brax_ppo, ("sac", "ours"): ours_sac, ("sac", "brax"): brax_sac}
