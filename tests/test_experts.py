@@ -93,6 +93,9 @@ def test_resume_refuses_a_state_of_another_env_or_a_corrupt_file(resumed_pointma
     (other / meta.name).write_text(json.dumps({**record, "fingerprint": "0" * 16}))
     with pytest.raises(ValueError, match="written for env fingerprint 0{16}.*delete the pair"):
         train.train("pointmass", env_steps=51_200, state_dir=other, log=lambda m: None)
+    (other / meta.name).write_text(json.dumps({**record, "ppo": {**record["ppo"], "activation": "swish"}}))
+    with pytest.raises(ValueError, match=r"other PPO settings \(activation: 'swish' there, 'relu' now\)"):
+        train.train("pointmass", env_steps=51_200, state_dir=other, log=lambda m: None)
     (other / meta.name).write_text(json.dumps(record))
     (other / blob.name).write_bytes(blob.read_bytes()[:100])
     with pytest.raises(ValueError, match="pointmass.ppo-state.msgpack: cannot resume.*delete"):

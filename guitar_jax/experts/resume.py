@@ -43,9 +43,11 @@ def save(directory: Path, name: str, state, record: dict) -> Path:
     return blob
 
 
-def load(directory: Path, name: str, state, fingerprint: str):
+def load(directory: Path, name: str, state, fingerprint: str, ppo: dict | None = None):
     """(state with the carried part replaced, record), or (state, None) when `directory` holds none.
 
+    ppo: the PPO hyperparameters of this call (JSON-able); a state saved under others (e.g. another
+    activation, whose params have the same shapes) is refused, the differing fields named.
     Raises ValueError naming the file when it is unreadable, or was written for another env model.
     """
     blob, meta = paths(directory, name)
@@ -60,5 +62,12 @@ def load(directory: Path, name: str, state, fingerprint: str):
     if record.get("fingerprint") != fingerprint:
         raise ValueError(f"{meta}: written for env fingerprint {record.get('fingerprint')}, this env has "
                          f"{fingerprint}; delete the pair or pass another --state-dir")
+    if ppo is not None and "ppo" in record:
+        ppo = json.loads(json.dumps(ppo))  # tuples as the record holds them
+        diff = sorted(k for k in set(ppo) | set(record["ppo"]) if ppo.get(k) != record["ppo"].get(k))
+        if diff:
+            fields = ", ".join(f"{k}: {record['ppo'].get(k)!r} there, {ppo.get(k)!r} now" for k in diff)
+            raise ValueError(f"{meta}: written with other PPO settings ({fields}); train with those, "
+                             "or delete the pair or pass another --state-dir to start afresh")
     carried = dict(carried, key=jax.random.wrap_key_data(carried["key"]))
     return state.replace(**carried), record

@@ -85,7 +85,7 @@ def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: f
     state = jax.jit(agent.init)(jax.random.key(seed))
     prior = {"wall_clock_s": 0.0, "compile_s": 0.0, "calls": 0}
     if state_dir is not None:
-        state, record = resume.load(Path(state_dir), name, state, env.fingerprint)
+        state, record = resume.load(Path(state_dir), name, state, env.fingerprint, dataclasses.asdict(recipe.ppo))
         if record is not None:
             prior = {k: record.get(k, v) for k, v in prior.items()}
             log(f"[{name}] resumed from {Path(state_dir)} at {int(state.env_steps):,d} env steps "
@@ -116,7 +116,8 @@ def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: f
     totals = {"calls": prior["calls"] + 1, "wall_clock_s": prior["wall_clock_s"] + wall,
               "compile_s": prior["compile_s"] + compile_s}
     if state_dir is not None:
-        resume.save(Path(state_dir), name, state, {"name": name, "fingerprint": env.fingerprint, **totals})
+        resume.save(Path(state_dir), name, state, {"name": name, "fingerprint": env.fingerprint,
+                                                   "ppo": dataclasses.asdict(recipe.ppo), **totals})
 
     evaluate = make_evaluator(env, agent.network, recipe.eval_episodes)
     ev = jax.device_get(evaluate(params, jax.random.key(seed + 1)))
