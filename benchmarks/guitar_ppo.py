@@ -44,15 +44,15 @@ except ImportError:  # run as a script
     from guitar_loop import split_call_and_overhead, synthetic_expert, time_alternating
 
 
-def make_config(env_name: str, num_envs: int, calls: int, layout: dict):
+def make_config(env_name: str, num_envs: int, calls: int, layout: dict, learner_source: str = "episodes"):
     per_call = num_envs * layout["unroll_length"] * layout["num_unrolls"]
     return load_config("guitar", env=env_name, overrides={
-        "solver": "ppo", "num_envs": num_envs, "disc_every": calls * per_call,
+        "solver": "ppo", "num_envs": num_envs, "disc_every": calls * per_call, "learner_source": learner_source,
         **{f"ppo.{k}": v for k, v in layout.items()}})
 
 
-def build(env, env_name, num_envs, calls, layout, expert, resets) -> dict:
-    cfg = make_config(env_name, num_envs, calls, layout)
+def build(env, env_name, num_envs, calls, layout, expert, resets, learner_source="episodes") -> dict:
+    cfg = make_config(env_name, num_envs, calls, layout, learner_source)
     algo = gj.irl.make(cfg, env, expert=expert, resets=resets)
     t0 = time.perf_counter()
     state = jax.jit(algo.init)(jax.random.key(0))
@@ -63,10 +63,12 @@ def build(env, env_name, num_envs, calls, layout, expert, resets) -> dict:
 
 
 def measure(env_name: str, num_envs: int, layout: dict, repeats: int = 5, disc_every: int = 1_000_000,
-            budgets=(1, 3)) -> dict:
+            budgets=(1, 3), learner_source: str = "episodes") -> dict:
+    """learner_source: the config's ("episodes": the paper's sequential learner episodes after the
+    PPO calls; "rollout": start-only envs of the PPO batch, irl/loop.py)."""
     env = gj.make_env(env_name)
     expert, resets = synthetic_expert(env), reset_buffer(env)
-    lo, hi = (build(env, env_name, num_envs, k, layout, expert, resets) for k in budgets)
+    lo, hi = (build(env, env_name, num_envs, k, layout, expert, resets, learner_source) for k in budgets)
     time_alternating([lo, hi], repeats)
     per_call_s, overhead_s = split_call_and_overhead(lo, hi)
     per_call = lo["env_steps"] // lo["calls"]
@@ -75,13 +77,14 @@ def measure(env_name: str, num_envs: int, layout: dict, repeats: int = 5, disc_e
     measured = hi["env_steps"] / hi["iteration_s"]
     row = {
         "env": env_name, "num_envs": num_envs, "layout": layout, "device": jax.devices()[0].device_kind,
+        "learner_source": learner_source,
         "env_steps_per_call": per_call, "solver_call_s": per_call_s, "solver_env_steps_per_s": per_call / per_call_s,
         "overhead_s_per_iteration": overhead_s, "measured_disc_every": hi["env_steps"],
         "measured_env_steps_per_s": measured, "projected_disc_every": calls * per_call,
         "projected_env_steps_per_s": projected, "compile_s": [lo["compile_s"], hi["compile_s"]],
         "iteration_s": [lo["iteration_s"], hi["iteration_s"]], "repeats": repeats,
     }
-    print(f"  guitar loop (ppo) {env_name} N={num_envs}: PPO call {per_call_s:.3f} s ({per_call} env steps, "
+    print(f"  guitar loop (ppo, learner {learner_source}) {env_name} N={num_envs}: PPO call {per_call_s:.3f} s ({per_call} env steps, "
           f"{row['solver_env_steps_per_s']:,.0f}/s), overhead {overhead_s:.3f} s/iteration -> "
           f"{measured:,.0f} env steps/s at disc_every {hi['env_steps']}, {projected:,.0f} at {calls * per_call}",
           flush=True)
@@ -98,10 +101,12 @@ def main(argv=None):
     p.add_argument("--epochs", type=int, default=DEFAULT_LAYOUT["num_updates_per_batch"])
     p.add_argument("--disc-every", type=int, default=1_000_000, help="disc_every of the projected figure")
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--learner-source", default="episodes", choices=("episodes", "rollout"),
+                   help="where the discriminator's learner samples come from (config learner_source)")
     args = p.parse_args(argv)
     layout = {"unroll_length": args.unroll, "num_unrolls": args.unrolls, "num_minibatches": args.minibatches,
               "num_updates_per_batch": args.epochs}
-    row = measure(args.env, args.envs, layout, args.repeats, args.disc_every)
+    row = measure(args.env, args.envs, layout, args.repeats, args.disc_every, learner_source=args.learner_source)
     print({k: v for k, v in row.items() if k != "layout"})
     return 0 if np.isfinite(row["measured_env_steps_per_s"]) else 1
 

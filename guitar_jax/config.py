@@ -46,6 +46,11 @@ class Config:
     realizable_policy: str = ""  # shipped policy name of pi* on the learner env (reference line)
     disc_every: int = 10_000  # solver env steps between discriminator updates
     learner_trajectories: int = 4  # learner episodes from the start distribution per disc update
+    # Where the discriminator's learner samples come from (irl/loop.py): "episodes" (the paper's
+    # learner_trajectories episodes after the solver calls) or, with PPO, "rollout" (envs of the
+    # PPO batch that reset to the start distribution only, as many as give learner_trajectories
+    # * H samples per update; no separate sequential episodes).
+    learner_source: str = "episodes"
     eval_every: int = 50_000  # solver env steps between evaluations
     eval_episodes: int = 10  # episodes per evaluation
     rollin_states: int = 20_000  # reset-buffer size of BC roll-in states (reset_mode=bc_rollin)
@@ -64,6 +69,10 @@ class Config:
         _one_of("solver", self.solver, ("sac", "ppo"))
         _one_of("reset", self.reset, RESETS)
         _one_of("reset_mode", self.reset_mode, ("state", "bc_rollin"))
+        _one_of("learner_source", self.learner_source, ("episodes", "rollout"))
+        if self.learner_source == "rollout" and self.solver != "ppo":
+            raise ConfigError("learner_source 'rollout' needs solver 'ppo' (SAC's calls are too short to carry "
+                              "learner episodes); set learner_source=episodes or solver=ppo")
         if not 0.0 <= self.alpha <= 1.0:
             raise ConfigError(f"alpha must lie in [0, 1] (probability of a reset-distribution reset), got {self.alpha}")
         for name in ("seeds", "total_env_steps", "num_envs", "disc_every", "learner_trajectories", "eval_every",

@@ -154,3 +154,21 @@ def test_paper_preset_sac_runs_through_its_warm_up(tmp_path, pointmass_data):
     assert len(rows) == 3
     assert not np.isfinite(rows[0]["train/critic_loss"])  # the first evaluation comes before learning_starts
     assert all(np.isfinite(r["train/critic_loss"]) and r["train/grad_steps"] > 0 for r in rows[1:])
+
+
+def test_ppo_learner_samples_can_ride_in_the_rollout(pointmass_data):
+    """learner_source="rollout": the discriminator's learner samples are the PPO batch's last L
+    envs (start resets only): L = ceil(4 episodes x H=100 / samples per env per iteration), at most
+    num_envs / 32, else make says which sizes to change. Two iterations run and stay finite."""
+    expert, offline = pointmass_data
+    env = gj.make_env("pointmass")
+    with pytest.raises(ValueError, match=r"needs 3 start-only envs .* 400 samples .* num_envs / 32 = 2"):
+        gj.irl.make(small_config(learner_source="rollout"), env, expert, gj.resets.from_dataset(offline, env))
+    cfg = small_config(learner_source="rollout", disc_every=20_480, steps=40_960)
+    algo = gj.irl.make(cfg, env, expert, gj.resets.from_dataset(offline, env))
+    state, metrics = jax.jit(lambda s: jax.lax.scan(lambda c, _: algo.step(c), s, None, length=2))(algo.init(jax.random.key(0)))
+    assert int(state.env_steps) == 2 * algo.env_steps_per_iteration == 40_960
+    assert not any(k.startswith("tail/") for k in metrics)
+    assert np.all(np.isfinite(np.asarray(metrics["disc/loss"])))
+    with pytest.raises(ConfigError, match="learner_source 'rollout' needs solver 'ppo'"):
+        small_config(learner_source="rollout", solver="sac")

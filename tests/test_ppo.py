@@ -126,3 +126,19 @@ def test_brax_orders_match_ours_where_they_must():
     close(after["norm"].policy.normalizer, after["ours"].policy.normalizer, 1e-6)
     moved = jax.tree.map(lambda x, y: float(np.max(np.abs(x - y))), after["norm"].value, after["ours"].value)
     assert max(jax.tree.leaves(moved)) > 1e-6  # SGD saw other statistics
+
+
+def test_tail_envs_report_their_rollout():
+    """tail_envs=L: "tail/obs" holds the rollout of the last L envs in [unroll, time, env] order,
+    so its first L rows are those envs' observations before the step; actions lie in [-1, 1]."""
+    venv = TrainEnv(gj.make_env("pointmass"), num_envs=8, start_only=3)
+    cfg = ppo.PPOConfig(unroll_length=5, num_unrolls=2, num_minibatches=4, policy_hidden=(16,), value_hidden=(16,))
+    agent = ppo.make(cfg, venv, tail_envs=3)
+    state = jax.jit(agent.init)(jax.random.key(0))
+    _, metrics = jax.jit(agent.step)(state)
+    assert metrics["tail/obs"].shape == (2 * 5 * 3, venv.observation_size)
+    assert metrics["tail/action"].shape == (2 * 5 * 3, venv.action_size)
+    np.testing.assert_array_equal(metrics["tail/obs"][:3], state.env_state.obs[-3:])
+    assert float(jnp.max(jnp.abs(metrics["tail/action"]))) <= 1.0
+    with pytest.raises(ValueError, match=r"tail_envs must lie in \[0, num_envs=8\], got 9"):
+        ppo.make(cfg, venv, tail_envs=9)

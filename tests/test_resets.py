@@ -124,3 +124,20 @@ def test_bc_rollin_buffer_on_a_goal_free_env():
     for b in range(4):  # every reset is a buffer row (up to the reset's renormalised quaternion, ~1e-7)
         gap = np.abs(rows - qpos[b]).max(axis=1)
         assert gap.min() < 1e-6 and int(buf.t[gap.argmin()]) == int(s.info["t"][b]), (b, gap.min())
+
+
+def test_start_only_envs_never_reset_from_the_buffer(env, buffer):
+    """The last `start_only` envs reset to the start distribution, at reset and at auto-reset
+    (alpha = 1 sends every other env to the buffer)."""
+    venv = TrainEnv(env, 16, buffer, alpha=1.0, start_only=4)
+    s = jax.jit(venv.reset)(jax.random.key(5))
+    in_buffer = lambda s: (np.asarray(s.pipeline_state.qpos)[:, None, :] == np.asarray(buffer.qpos)[None]).all(-1).any(-1)
+    assert in_buffer(s)[:12].all() and not in_buffer(s)[12:].any()
+    assert np.all(np.asarray(s.info["t"])[12:] == 0)
+    step = jax.jit(venv.step)
+    for _ in range(env.episode_length + 1):  # the start-only envs truncate at H and restart
+        s = step(s, jnp.zeros((16, 2)))
+    np.testing.assert_array_equal(np.asarray(s.info["t"])[12:], 1)
+    assert not in_buffer(s)[12:].any()
+    with pytest.raises(ValueError, match=r"start_only must lie in \[0, num_envs=16\], got 17"):
+        TrainEnv(env, 16, buffer, alpha=1.0, start_only=17)

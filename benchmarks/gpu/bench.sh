@@ -28,7 +28,9 @@ nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/log-$
 case $what in
   suite) cmd=(python3 -u -m benchmarks --gpu) ;;
   # ${PPO_ENVS}: the env batches, in order (default 4096 8192 16384).
-  ppo_loop) cmd=(bash -c "for n in ${PPO_ENVS:-4096 8192 16384}; do python3 -u benchmarks/guitar_ppo.py --envs \$n --repeats 3; done") ;;
+  # ${LEARNER}: the learner samples' source (episodes | rollout | "episodes rollout", each in turn).
+  ppo_loop) cmd=(bash -c "for n in ${PPO_ENVS:-4096 8192 16384}; do for l in ${LEARNER:-episodes}; do
+      python3 -u benchmarks/guitar_ppo.py --envs \$n --repeats 3 --learner-source \$l; done; done") ;;
   # ${PPO_STEPS}: 40M by default, so that 2 x 3 runs and their compiles fit one 600 s call.
   vs_brax_ppo) cmd=(python3 -u benchmarks/vs_brax.py --algos ppo --ppo-steps "${PPO_STEPS:-40000000}" --out "$OUT/results/vs_brax") ;;
   latency) cmd=(bash -c 'f=$OUT/results/learner_latency.jsonl; b=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN

@@ -159,7 +159,8 @@ def tanh_gaussian_entropy(mean: jax.Array, log_std: jax.Array, key: jax.Array) -
     return jnp.sum(gauss + log_det, axis=-1)
 
 
-def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: Any = None) -> Agent:
+def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: Any = None,
+         tail_envs: int = 0) -> Agent:
     """PPO on a batched TrainEnv.
 
     Args:
@@ -168,6 +169,10 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
       reward_fn: optional reward_fn(reward_params, obs [N,obs], action [N,act], next_obs [N,obs]) -> [N]
         used instead of the env reward.
       reward_params: initial params of reward_fn, stored in every new state.
+      tail_envs: with L > 0, `step`'s metrics also hold the rollout of the last L envs,
+        "tail/obs" [U * T * L, obs] and "tail/action" [U * T * L, act] (the actions the envs got):
+        the IRL loop's learner samples, from envs that reset to the start distribution only
+        (TrainEnv(start_only=L)), collected by the same batched env steps as the PPO batch.
 
     Raises:
       ValueError: for sizes that do not divide into minibatches or a reward_fn of the wrong shape.
@@ -192,6 +197,8 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
             f"num_unrolls * num_envs = {cfg.num_unrolls} * {num_envs} = {sequences} unrolls; change num_minibatches, "
             f"num_unrolls or num_envs")
     check_reward_fn(reward_fn, reward_params, obs_size, action_size, batch)
+    if not 0 <= tail_envs <= num_envs:
+        raise ValueError(f"tail_envs must lie in [0, num_envs={num_envs}], got {tail_envs}")
 
     advantage_fn = ADVANTAGES[cfg.advantage]
     network = PolicyNetwork(obs_size, action_size, tuple(cfg.policy_hidden), cfg.activation)
@@ -337,6 +344,9 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         env_steps = state.env_steps + batch
         metrics = {**metrics, **ep_metrics, "train/env_steps": env_steps, "train/reward": jnp.mean(reward),
                    "train/value": jnp.mean(values)}
+        if tail_envs:
+            tail = lambda x: x[:, :, num_envs - tail_envs:].reshape((-1,) + x.shape[3:])
+            metrics.update({"tail/obs": tail(data.obs), "tail/action": tail(jnp.tanh(data.raw_action))})
         new = state.replace(
             policy=PolicyParams(normalizer=normalizer, network=params[0]),
             value=params[1],

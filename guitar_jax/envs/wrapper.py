@@ -15,7 +15,8 @@ class TrainEnv:
 
     When an episode ends (termination, or `t >= episode_length`) the env resets: with probability
     `alpha` to a uniformly drawn `ResetBuffer` state (episode clock set to its t, so H - t steps
-    remain), else to the env's start distribution. Resets go through `jax.vmap(env.reset_to)`
+    remain), else to the env's start distribution. The last `start_only` envs always reset to the
+    start distribution (the IRL loop's learner samples ride in a PPO batch there). Resets go through `jax.vmap(env.reset_to)`
     under one `lax.cond`, so steps where no episode ends pay nothing for them.
 
     Extra `info` per env: `rng` (reset key), `truncation` (1.0 when the time limit ended it),
@@ -24,9 +25,11 @@ class TrainEnv:
     """
 
     def __init__(self, env: MjxEnv, num_envs: int, resets: ResetBuffer | None = None, alpha: float = 0.0,
-                 episode_length: int | None = None):
+                 episode_length: int | None = None, start_only: int = 0):
         if num_envs <= 0:
             raise ValueError(f"num_envs must be > 0, got {num_envs}")
+        if not 0 <= start_only <= num_envs:
+            raise ValueError(f"start_only must lie in [0, num_envs={num_envs}], got {start_only}")
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha (probability of a reset-buffer reset) must lie in [0, 1], got {alpha}")
         if alpha > 0 and resets is None:
@@ -37,6 +40,7 @@ class TrainEnv:
         self.num_envs = num_envs
         self.resets = resets
         self.alpha = float(alpha)
+        self.start_only = int(start_only)
         self.episode_length = int(episode_length or env.episode_length)
         # Envs reset per chunk when episodes end (see _auto_reset); B/16 fits typical end rates.
         self.reset_chunk = max(1, num_envs // 16)
@@ -51,12 +55,16 @@ class TrainEnv:
     def action_size(self) -> int:
         return self.env.action_size
 
-    def _reset_one(self, rng: jax.Array) -> State:
+    def _buffer_allowed(self, idx: jax.Array) -> jax.Array:
+        """Whether env `idx` may reset from the buffer (not one of the last `start_only`)."""
+        return idx < self.num_envs - self.start_only
+
+    def _reset_one(self, rng: jax.Array, buffer_allowed: jax.Array | bool = True) -> State:
         k_start, k_pick, k_sample, k_env = jax.random.split(rng, 4)
         qpos, qvel, goal = self.env.sample_start(k_start)
         t = jnp.zeros((), jnp.int32)
         if self.resets is not None and self.alpha > 0:
-            use = jax.random.uniform(k_pick) < self.alpha
+            use = (jax.random.uniform(k_pick) < self.alpha) & buffer_allowed
             bq, bv, bt, bg = self.resets.sample(k_sample)
             qpos, qvel = jnp.where(use, bq, qpos), jnp.where(use, bv, qvel)
             t, goal = jnp.where(use, bt, t), jnp.where(use, bg, goal)
@@ -72,7 +80,8 @@ class TrainEnv:
         """B states drawn from the reset distribution; leaves [B, ...]."""
         keys = jax.random.split(rng, self.num_envs)
         reset_keys, carry_keys = jax.vmap(jax.random.split, out_axes=1)(keys)
-        return self._with_wrapper_info(jax.vmap(self._reset_one)(reset_keys), carry_keys)
+        allowed = self._buffer_allowed(jnp.arange(self.num_envs))
+        return self._with_wrapper_info(jax.vmap(self._reset_one)(reset_keys, allowed), carry_keys)
 
     def step(self, state: State, action: jax.Array) -> State:
         """One step of every env. action: [B, act]."""
@@ -109,7 +118,7 @@ class TrainEnv:
             idx = jnp.nonzero(remaining, size=chunk, fill_value=batch)[0]
             rng = s.info["rng"][jnp.minimum(idx, batch - 1)]
             reset_keys, carry_keys = jax.vmap(jax.random.split, out_axes=1)(rng)
-            fresh = jax.vmap(self._reset_one)(reset_keys)
+            fresh = jax.vmap(self._reset_one)(reset_keys, self._buffer_allowed(idx))
 
             def put(old, new):
                 return old.at[idx].set(new, mode="drop")

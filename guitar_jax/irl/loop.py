@@ -10,7 +10,12 @@ One outer iteration (`step`):
   1. `solver_calls` calls of the solver's step (SAC or PPO, `cfg.solver`), `cfg.disc_every` env
      steps in all, on reward r = -f(s, a) with resets drawn from `resets` with probability alpha;
   2. `cfg.learner_trajectories` learner episodes from the start distribution (the solver's
-     behaviour policy: stochastic, with gSDE's noise held as the SAC collector holds it);
+     behaviour policy: stochastic, with gSDE's noise held as the SAC collector holds it), or with
+     `cfg.learner_source = "rollout"` (PPO) the transitions of the PPO batch's last L envs, which
+     reset to the start distribution only: L * calls * unroll_length * num_unrolls >=
+     learner_trajectories * H samples of the same occupancy measure from the policies of this
+     iteration's calls, collected by the batched env steps the PPO rollout takes anyway (the
+     separate episodes take H sequential steps of a tiny batch: 1.67 s an iteration on an H100);
   3. one discriminator update against expert (s, a), lr decaying over the outer iterations.
 MM, FILTER and GUITAR differ only in `resets` (start states, expert states, offline states).
 """
@@ -74,6 +79,22 @@ def solver_steps_per_call(cfg, num_envs: int) -> int:
     return cfg.ppo.unroll_length * cfg.ppo.num_unrolls * num_envs
 
 
+def rollout_learner_envs(cfg, calls: int, horizon: int) -> int:
+    """L, the start-only envs of the PPO batch that give learner_trajectories * horizon samples
+    per outer iteration of `calls` PPO calls. At most num_envs / 32 of them, so that the solver's
+    reset mix (alpha) moves by at most 3%; raises ValueError naming the sizes beyond that."""
+    per_env = calls * cfg.ppo.unroll_length * cfg.ppo.num_unrolls
+    need = cfg.learner_trajectories * horizon
+    envs = -(-need // per_env)
+    cap = cfg.num_envs // 32
+    if envs > cap:
+        raise ValueError(
+            f"learner_source 'rollout' needs {envs} start-only envs for learner_trajectories * H = {need} samples "
+            f"per discriminator update ({per_env} per env over {calls} PPO call(s)), more than num_envs / 32 = {cap}; "
+            "raise num_envs or disc_every, or set learner_source=episodes")
+    return envs
+
+
 def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     """The IRL algorithm of `cfg` (a guitar_jax.config.Config) on the learner env `env`.
 
@@ -89,9 +110,11 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         raise ValueError(f"expert data has obs/action sizes {expert.obs.shape[1]}/{expert.action.shape[1]}, "
                          f"env '{env.name}' has {env.observation_size}/{env.action_size}")
     alpha = cfg.alpha if resets is not None else 0.0
-    venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha)
     per_call = solver_steps_per_call(cfg, cfg.num_envs)
     calls = max(1, cfg.disc_every // per_call)
+    horizon = env.episode_length
+    tail = rollout_learner_envs(cfg, calls, horizon) if cfg.learner_source == "rollout" else 0
+    venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha, start_only=tail)
     per_iteration = calls * per_call
     iterations = max(1, cfg.total_env_steps // per_iteration)
     dcfg = cfg.disc
@@ -103,9 +126,9 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     if cfg.solver == "sac":
         agent = sac.make(dataclasses.replace(cfg.sac, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder)
     else:
-        agent = ppo.make(dataclasses.replace(cfg.ppo, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder)
+        agent = ppo.make(dataclasses.replace(cfg.ppo, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder,
+                         tail_envs=tail)
     learner_env = TrainEnv(env, cfg.learner_trajectories)
-    horizon = env.episode_length
 
     def init(key: jax.Array) -> IRLState:
         k_solver, k_disc, k_state = jax.random.split(key, 3)
@@ -144,7 +167,11 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         key, k_learner, k_expert, k_sample, k_disc = jax.random.split(state.key, 5)
         solver = state.solver.replace(reward_params=state.disc.params)
         solver, solver_metrics = jax.lax.scan(lambda s, _: agent.step(s), solver, None, length=calls)
-        learner = learner_rollout(agent.policy(solver), k_learner)
+        if tail:  # [calls, samples, ...] of the start-only envs
+            obs, action = solver_metrics.pop("tail/obs"), solver_metrics.pop("tail/action")
+            learner = disc_lib.Batch(obs=obs.reshape((-1, obs.shape[-1])), action=action.reshape((-1, action.shape[-1])))
+        else:
+            learner = learner_rollout(agent.policy(solver), k_learner)
         expert_batch = disc_lib.sample_batch(k_expert, expert, dcfg.batch_size)
         learner_batch = disc_lib.sample_batch(k_sample, learner, dcfg.batch_size)
         d, disc_metrics = disc_lib.update(dcfg, state.disc, expert_batch, learner_batch, k_disc, iterations)
