@@ -16,8 +16,9 @@ class TrainEnv:
     When an episode ends (termination, or `t >= episode_length`) the env resets: with probability
     `alpha` to a uniformly drawn `ResetBuffer` state (episode clock set to its t, so H - t steps
     remain), else to the env's start distribution. The last `start_only` envs always reset to the
-    start distribution (the IRL loop's learner samples ride in a PPO batch there). Resets go through `jax.vmap(env.reset_to)`
-    under one `lax.cond`, so steps where no episode ends pay nothing for them.
+    start distribution (the IRL loop's learner samples ride in a PPO batch there). Resets go
+    through `jax.vmap(env.reset_to)` under one `lax.cond`, so steps where no episode ends pay
+    nothing for them.
 
     Extra `info` per env: `rng` (reset key), `truncation` (1.0 when the time limit ended it),
     `last_obs` (this step's next obs, before auto-reset), `episode_return` / `episode_length`
