@@ -337,8 +337,9 @@ def row_brax(p: Profile, ctx: dict) -> tuple[dict, list]:
         r = res["sac"]
         inter = interleaved_loop_rates(loops, rounds, r["brax"]["epoch_sps"], p.compare_envs)
         res["guitar_loop_interleaved"] = inter
-        for b in loops["brax_solver"]:
-            b.pop("state", None), b.pop("step", None)  # frees its replay buffer
+        for b in loops["brax_solver"]:  # frees their replay buffers
+            b.pop("state", None)
+            b.pop("step", None)
         o, b = r["ours"]["steady_env_steps_per_s"], r["brax"]["steady_env_steps_per_s"]
         table.append(table_row(f"5 plain SAC: ours vs Brax sac.train (ant, N={r['num_envs']}, UTD {r['utd']:g}; "
                                "one after the other)", f"{_fmt(o)} env steps/s", f"{_fmt(b)} env steps/s (Brax)",
