@@ -109,6 +109,11 @@ def time_alternating(builds: list[dict], repeats: int) -> None:
         b["iteration_s"] = float(np.median(b["times_s"][1:]))
 
 
+def round_call_s(lo: dict, hi: dict, t_lo: float, t_hi: float) -> float:
+    """Seconds per solver call from one alternation round's times of the two budgets."""
+    return (t_hi - t_lo) / (hi["calls"] - lo["calls"])
+
+
 def split_call_and_overhead(lo: dict, hi: dict, start: int = 1) -> tuple[float, float]:
     """(seconds per solver call, seconds of per-iteration overhead) from two budgets timed in
     alternation, rounds from index `start` of their times_s. The call is the median over rounds
@@ -117,7 +122,7 @@ def split_call_and_overhead(lo: dict, hi: dict, start: int = 1) -> tuple[float, 
     medians does not (a load that fell during one row-5 run made it 0.20 s per call, 309 env
     steps/s, against 0.27-0.29 s from its paired rounds)."""
     pairs = list(zip(lo["times_s"][start:], hi["times_s"][start:]))
-    per_call = float(np.median([(h - l) / (hi["calls"] - lo["calls"]) for l, h in pairs]))
+    per_call = float(np.median([round_call_s(lo, hi, l, h) for l, h in pairs]))
     per_call = max(per_call, 1e-9)
     overhead = max(float(np.median([l for l, _ in pairs])) - lo["calls"] * per_call, 0.0)
     return per_call, overhead
@@ -129,7 +134,7 @@ def round_rates(lo: dict, hi: dict, num_envs: int, rounds) -> list[float]:
     rates = []
     for i in rounds:
         l, h = lo["times_s"][i], hi["times_s"][i]
-        per_call = max((h - l) / (hi["calls"] - lo["calls"]), 1e-9)
+        per_call = max(round_call_s(lo, hi, l, h), 1e-9)
         rates.append(project(num_envs, per_call, max(l - lo["calls"] * per_call, 0.0))["env_steps_per_s"])
     return rates
 
