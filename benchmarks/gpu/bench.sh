@@ -39,8 +39,10 @@ case $what in
       XLA_FLAGS="--xla_gpu_enable_command_buffer=$b,WHILE,CONDITIONAL --xla_gpu_graph_min_graph_size=1" python3 -u benchmarks/learner_latency.py --label cmdbuf_while_min1 --out $f') ;;
   ppo_variants) cmd=(python3 -u benchmarks/ppo_variants.py --steps "${PPO_STEPS:-20000000}" --seeds "${SEEDS:-2}"
                     --variants ${VARIANTS:-brax_all swish normalize_first brax_advantage gae_per_minibatch} --out "$OUT/results/ppo_variants") ;;
+  # ${LEARNER}: the learner samples' source (default rollout: the episodes cost 1.7 s per update on an H100).
   ttt) cmd=(python3 -u benchmarks/time_to_target.py --frac 0.9 -- --env ant_long_legs --algo guitar --preset paper
             --set solver=ppo --set num_envs=4096 --set disc_every=1000000 --set eval_every=5000000
+            --set learner_source="${LEARNER:-rollout}"
             --steps 100000000 --seeds 1 --time-budget $((limit - 60)) --out /tmp/runs) ;;
   paper) cmd=(python3 -u -m guitar_jax.run --env humanoid_long_thigh --preset paper --steps "${PAPER_STEPS:-1000000}"
               --time-budget $((limit - 60))
