@@ -77,9 +77,14 @@ class SACConfig:
     # update, so neither gradient waits for the other (+6-14% updates/s on 2 CPU cores in
     # benchmarks/sac_update.py, 2026-12-15). True: after it (SB3, the paper's code).
     actor_uses_updated_critic: bool = False
+    # Gradient steps per iteration of the update's lax.scan. 2 lets XLA write each step's params
+    # into the other step's buffers instead of copying every leaf back into the loop carry (67
+    # copies per step, ~5% of a Humanoid update in a profile): +3-7% updates/s over 1 in six A/Bs
+    # on 2 CPU cores (Ant and Humanoid, paper preset and Brax's settings; 4 was mixed), 2026-12-15.
+    scan_unroll: int = 2
 
     def validate(self) -> None:
-        positive = ("buffer_size", "batch_size", "train_freq", "grad_steps", "total_env_steps", "n_critics")
+        positive = ("buffer_size", "batch_size", "train_freq", "grad_steps", "total_env_steps", "n_critics", "scan_unroll")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ValueError(f"SACConfig.{name} must be > 0, got {getattr(self, name)}")
@@ -297,7 +302,7 @@ def make_learning(
         per_step = lambda x: x.reshape((cfg.grad_steps, cfg.batch_size) + x.shape[1:])
         xs = (jax.tree_util.tree_map(per_step, flat), per_step(cfg.reward_scale * reward),
               jax.random.normal(k_noise, (cfg.grad_steps, 2, cfg.batch_size, action_size)))
-        learner, metrics = jax.lax.scan(lambda learner, x: grad_step(learner, *x), learner, xs)
+        learner, metrics = jax.lax.scan(lambda learner, x: grad_step(learner, *x), learner, xs, unroll=cfg.scan_unroll)
         return learner, jax.tree_util.tree_map(jnp.mean, metrics)
 
     return Learning(init=init, update=update, network=network, critic=critic)
