@@ -128,8 +128,8 @@ def make_ours(args, data, optimistic: bool = True, actor_uses_updated_critic: bo
 
     fn = jax.jit(run, donate_argnums=0)
     compiled = fn.lower((learner, jax.random.key(1))).compile()
-    # XLA's cost analysis counts a while-loop body once: that is cfg.scan_unroll gradient steps.
-    return fn, (learner, jax.random.key(1)), flops_of(compiled) / cfg.scan_unroll
+    # XLA's cost analysis counts a while-loop body once: that is sac.scan_unroll(cfg, obs) gradient steps.
+    return fn, (learner, jax.random.key(1)), flops_of(compiled) / sac.scan_unroll(cfg, args.obs)
 
 
 # --- Brax -------------------------------------------------------------------------------------

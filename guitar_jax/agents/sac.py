@@ -77,14 +77,14 @@ class SACConfig:
     # update, so neither gradient waits for the other (+6-14% updates/s on 2 CPU cores in
     # benchmarks/sac_update.py, 2026-12-15). True: after it (SB3, the paper's code).
     actor_uses_updated_critic: bool = False
-    # Gradient steps per iteration of the update's lax.scan. 2 lets XLA write each step's params
-    # into the other step's buffers instead of copying every leaf back into the loop carry (67
-    # copies per step, ~5% of a Humanoid update in a profile): +3-7% updates/s over 1 in six A/Bs
-    # on 2 CPU cores (Ant and Humanoid, paper preset and Brax's settings; 4 was mixed), 2026-12-15.
-    scan_unroll: int = 2
+    # Gradient steps per iteration of the update's lax.scan; None: 2 up to 128 obs columns, else 1.
+    # Measured in the GUITAR loop (paper preset, 16 envs, 2 CPU cores, alternated, 2026-12-15):
+    # Ant (27 obs) 2 steps per iteration 230 vs 206 env steps/s; Humanoid (270 obs) 137-144 vs
+    # 150-152, though the bare Humanoid update ran 3-7% faster at 2 (fewer carry copies).
+    scan_unroll: int | None = None
 
     def validate(self) -> None:
-        positive = ("buffer_size", "batch_size", "train_freq", "grad_steps", "total_env_steps", "n_critics", "scan_unroll")
+        positive = ("buffer_size", "batch_size", "train_freq", "grad_steps", "total_env_steps", "n_critics")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ValueError(f"SACConfig.{name} must be > 0, got {getattr(self, name)}")
@@ -98,6 +98,8 @@ class SACConfig:
             raise ValueError(f"SACConfig.lr_schedule must be 'linear' or 'constant', got {self.lr_schedule!r}")
         if self.learning_starts < 0:
             raise ValueError(f"SACConfig.learning_starts must be >= 0, got {self.learning_starts}")
+        if self.scan_unroll is not None and self.scan_unroll <= 0:
+            raise ValueError(f"SACConfig.scan_unroll must be > 0 or None, got {self.scan_unroll}")
         if self.init_alpha <= 0:
             raise ValueError(f"SACConfig.init_alpha must be > 0, got {self.init_alpha}")
 
@@ -182,6 +184,13 @@ def check_reward_fn(reward_fn: RewardFn | None, reward_params: Any, obs_size: in
         )
 
 
+def scan_unroll(cfg: SACConfig, obs_size: int) -> int:
+    """Gradient steps per iteration of the update's scan (SACConfig.scan_unroll, None = by obs size)."""
+    if cfg.scan_unroll is not None:
+        return cfg.scan_unroll
+    return 2 if obs_size <= 128 else 1
+
+
 def make_learning(
     cfg: SACConfig,
     obs_size: int,
@@ -206,6 +215,7 @@ def make_learning(
     q_opt = make_optimizer(cfg.learning_rate, optimistic=cfg.optimistic, **opt_kw)
     alpha_opt = make_optimizer(cfg.learning_rate, optimistic=False, **opt_kw)
     target_entropy = -float(action_size) if cfg.target_entropy is None else float(cfg.target_entropy)
+    unroll = scan_unroll(cfg, obs_size)
 
     def init(key: jax.Array) -> Learner:
         k_pi, k_q = jax.random.split(key)
@@ -302,7 +312,7 @@ def make_learning(
         per_step = lambda x: x.reshape((cfg.grad_steps, cfg.batch_size) + x.shape[1:])
         xs = (jax.tree_util.tree_map(per_step, flat), per_step(cfg.reward_scale * reward),
               jax.random.normal(k_noise, (cfg.grad_steps, 2, cfg.batch_size, action_size)))
-        learner, metrics = jax.lax.scan(lambda learner, x: grad_step(learner, *x), learner, xs, unroll=cfg.scan_unroll)
+        learner, metrics = jax.lax.scan(lambda learner, x: grad_step(learner, *x), learner, xs, unroll=unroll)
         return learner, jax.tree_util.tree_map(jnp.mean, metrics)
 
     return Learning(init=init, update=update, network=network, critic=critic)
