@@ -78,9 +78,9 @@ class SACConfig:
     # benchmarks/sac_update.py, 2026-12-15). True: after it (SB3, the paper's code).
     actor_uses_updated_critic: bool = False
     # Gradient steps per iteration of the update's lax.scan; None: 2 up to 128 obs columns, else 1.
-    # Measured in the GUITAR loop (paper preset, 16 envs, 2 CPU cores, alternated, 2026-12-15):
-    # Ant (27 obs) 2 steps per iteration 230 vs 206 env steps/s; Humanoid (270 obs) 137-144 vs
-    # 150-152, though the bare Humanoid update ran 3-7% faster at 2 (fewer carry copies).
+    # The bare update ran 3-7% faster at 2 in six A/Bs (Ant, Humanoid; fewer carry copies). In the
+    # GUITAR loop (benchmarks/sac_scan_unroll.py, 2 CPU cores, 2026-12-15) 2 over 1 was Ant +11%,
+    # +1%, Humanoid -10%, -4%, +2%: within this machine's noise, leaning the way the switch goes.
     scan_unroll: int | None = None
 
     def validate(self) -> None:
