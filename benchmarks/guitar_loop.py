@@ -218,15 +218,16 @@ def retime(builds: list[dict], num_envs: int, repeats: int = 5) -> dict:
             "iteration_s": [t_lo, t_hi], "paper": project(num_envs, per_call_s, overhead)}
 
 
-def compare_solvers(env_name: str, num_envs: int, repeats: int) -> dict:
-    """The loop with the paper preset's SAC (gSDE, optimistic Adam, linear lr) against the loop
-    with BRAX_SOLVER, all four budgets timed in alternation in one process: what the preset costs,
-    apart from the load drift that separates two rows measured one after the other."""
+def compare_configs(env_name: str, num_envs: int, repeats: int, variants: dict) -> tuple[dict, dict]:
+    """The loop under each of `variants` (name -> config overrides or None), all budgets (1 and 3
+    solver calls of every variant) timed in alternation in one process, so that load drift hits
+    them alike. Returns (per variant: call, overhead and the projection to the paper's
+    disc_every; per variant: its two builds)."""
     env = gj.make_env(env_name)
     expert, resets = synthetic_expert(env), reset_buffer(env)
     builds = {name: [build(env, env_name, num_envs, k, expert, resets, ov) for k in (1, 3)]
-              for name, ov in (("paper", None), ("brax_solver", BRAX_SOLVER))}
-    time_alternating(builds["paper"] + builds["brax_solver"], repeats)
+              for name, ov in variants.items()}
+    time_alternating([b for bs in builds.values() for b in bs], repeats)
     out = {}
     for name, (lo, hi) in builds.items():
         per_call_s, overhead = split_call_and_overhead(lo, hi)
@@ -234,6 +235,14 @@ def compare_solvers(env_name: str, num_envs: int, repeats: int) -> dict:
                      **project(num_envs, per_call_s, overhead)}
         print(f"  {name:12s} N={num_envs}: solver call {per_call_s:.3f} s, overhead {overhead:.3f} s/iteration -> "
               f"{out[name]['env_steps_per_s']:.1f} env steps/s at disc_every {out[name]['disc_every']}", flush=True)
+    return out, builds
+
+
+def compare_solvers(env_name: str, num_envs: int, repeats: int) -> dict:
+    """The loop with the paper preset's SAC (gSDE, optimistic Adam, linear lr) against the loop
+    with BRAX_SOLVER, timed in alternation (compare_configs): what the preset costs, apart from
+    the load drift that separates two rows measured one after the other."""
+    out, builds = compare_configs(env_name, num_envs, repeats, {"paper": None, "brax_solver": BRAX_SOLVER})
     ratio = out["paper"]["env_steps_per_s"] / out["brax_solver"]["env_steps_per_s"]
     print(f"  paper / brax_solver: {ratio:.2f}")
     path = write_result(f"guitar_loop-solvers-{env_name}", {

@@ -114,17 +114,22 @@ def test_bad_reward_fn_shape_fails_at_make():
         sac.make(CFG, venv, None, {"scale": 1.0})
 
 
-def test_actor_reads_the_critics_from_before_or_after_their_update():
-    """actor_uses_updated_critic=False (Brax) steps the actor against the critics the step began
-    with; True (SB3) against the critics after this step's update. So False, started from the
-    critics True ends its critic step with, must take True's actor step exactly."""
-    obs_size, act_size, n = 5, 2, 512
-    k = jax.random.split(jax.random.key(11), 4)
+def random_buffer(seed: int, obs_size: int, act_size: int, n: int = 512) -> replay.ReplayBuffer:
+    """A full replay buffer of n random transitions (normal obs, uniform actions in [-1, 1])."""
+    k = jax.random.split(jax.random.key(seed), 4)
     data = Transition(obs=jax.random.normal(k[0], (n, obs_size)),
                       action=jax.random.uniform(k[1], (n, act_size), minval=-1, maxval=1),
                       reward=jax.random.normal(k[2], (n,)), discount=jnp.ones((n,)),
                       next_obs=jax.random.normal(k[3], (n, obs_size)), truncation=jnp.zeros((n,)))
-    buffer = replay.insert(replay.init(n, obs_size, act_size), data)
+    return replay.insert(replay.init(n, obs_size, act_size), data)
+
+
+def test_actor_reads_the_critics_from_before_or_after_their_update():
+    """actor_uses_updated_critic=False (Brax) steps the actor against the critics the step began
+    with; True (SB3) against the critics after this step's update. So False, started from the
+    critics True ends its critic step with, must take True's actor step exactly."""
+    obs_size, act_size = 5, 2
+    buffer = random_buffer(11, obs_size, act_size)
     cfg = dict(batch_size=64, grad_steps=1, hidden=(16, 16), lr_schedule="constant", learning_rate=1e-2)
     before = sac.make_learning(sac.SACConfig(actor_uses_updated_critic=False, **cfg), obs_size, act_size)
     after = sac.make_learning(sac.SACConfig(actor_uses_updated_critic=True, **cfg), obs_size, act_size)
@@ -147,13 +152,8 @@ def test_actor_reads_the_critics_from_before_or_after_their_update():
 def test_scan_unroll_changes_speed_not_the_steps():
     """scan_unroll (gradient steps per scan iteration; None picks by obs size) gives the same
     learner after 5 steps (one remainder step at 2) as one step per iteration, and 0 is refused."""
-    obs_size, act_size, n = 5, 2, 512
-    k = jax.random.split(jax.random.key(3), 4)
-    data = Transition(obs=jax.random.normal(k[0], (n, obs_size)),
-                      action=jax.random.uniform(k[1], (n, act_size), minval=-1, maxval=1),
-                      reward=jax.random.normal(k[2], (n,)), discount=jnp.ones((n,)),
-                      next_obs=jax.random.normal(k[3], (n, obs_size)), truncation=jnp.zeros((n,)))
-    buffer = replay.insert(replay.init(n, obs_size, act_size), data)
+    obs_size, act_size = 5, 2
+    buffer = random_buffer(3, obs_size, act_size)
     cfg = dict(batch_size=64, grad_steps=5, hidden=(16, 16), learning_rate=1e-2)
     one = sac.make_learning(sac.SACConfig(scan_unroll=1, **cfg), obs_size, act_size, decay_steps=100)
     two = sac.make_learning(sac.SACConfig(scan_unroll=2, **cfg), obs_size, act_size, decay_steps=100)
