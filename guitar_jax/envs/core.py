@@ -35,6 +35,10 @@ class MjxEnv(Env):
         self.goal_size = self.task.goal_size
         lo, hi = self.mj_model.actuator_ctrlrange.T
         self._ctrl_lo, self._ctrl_hi = jnp.asarray(lo, F32), jnp.asarray(hi, F32)
+        # Jitted once per env, so every call site (rollout step, auto-reset, learner episodes,
+        # evaluation) reuses one trace of the MJX pipeline instead of tracing it again.
+        self._forward = jax.jit(functools.partial(mjx.forward, self.mjx_model))
+        self._physics = jax.jit(self._substeps)
         self._obs_size = int(jax.eval_shape(self.reset, jax.random.key(0)).obs.shape[-1])
 
     # --- brax.envs.base.Env interface -------------------------------------------------------
@@ -76,7 +80,7 @@ class MjxEnv(Env):
             goal = self.task.default_goal(rng)
         data = mjx.make_data(self.mjx_model).replace(
             qpos=jnp.asarray(qpos, F32), qvel=jnp.asarray(qvel, F32))
-        data = mjx.forward(self.mjx_model, data)
+        data = self._forward(data)
         goal = jnp.asarray(goal, F32)
         info = {"t": jnp.asarray(t, jnp.int32), "goal": goal, **self.task.init_info(data, goal)}
         return State(
@@ -106,7 +110,11 @@ class MjxEnv(Env):
         )
 
     def physics(self, data: mjx.Data) -> mjx.Data:
-        """n_substeps of `mjx.step` in a scan, so the step body compiles once."""
+        """n_substeps of `mjx.step`."""
+        return self._physics(data)
+
+    def _substeps(self, data: mjx.Data) -> mjx.Data:
+        """n_substeps of `mjx.step` in a loop, so the step body compiles once."""
         step = functools.partial(mjx.step, self.mjx_model)
         return jax.lax.fori_loop(0, self.n_substeps, lambda _, d: step(d), data)
 
