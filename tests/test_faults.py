@@ -56,19 +56,19 @@ def checkpoints(run_dir: Path) -> list[str]:
 
 def _subprocess_env(tmp: Path) -> dict:
     """Environment of a CLI subprocess: its cache root (GUITAR_JAX_CACHE) is a temporary folder whose
-    datasets/ is this machine's dataset cache and whose xla/ (where run.main puts its compile cache)
-    is the XLA cache of this test session, so the subprocess neither collects data nor recompiles
-    what this process compiled."""
+    datasets/ is this machine's dataset cache, and its XLA cache (JAX_COMPILATION_CACHE_DIR, which
+    run.main keeps) is this test session's, named by the same string: the folder's path is part of
+    JAX's cache keys, so through a symlink the first subprocess recompiled everything (about 65 s on
+    2 cores). The subprocess then neither collects data nor recompiles what this process compiled."""
     from guitar_jax.data import get_dataset
 
     get_dataset("pointmass_expert")  # built on first use, before a subprocess would race to build it
     root = tmp / "guitar_jax_cache"
     root.mkdir()
-    xla = Path(jax.config.jax_compilation_cache_dir or cache_dir() / "xla")
-    xla.mkdir(parents=True, exist_ok=True)
+    xla = jax.config.jax_compilation_cache_dir or str(cache_dir() / "xla")
+    Path(xla).mkdir(parents=True, exist_ok=True)
     (root / "datasets").symlink_to(cache_dir() / "datasets", target_is_directory=True)
-    (root / "xla").symlink_to(xla, target_is_directory=True)
-    return {**os.environ, "GUITAR_JAX_CACHE": str(root), "JAX_COMPILATION_CACHE_DIR": str(xla),
+    return {**os.environ, "GUITAR_JAX_CACHE": str(root), "JAX_COMPILATION_CACHE_DIR": xla,
             "JAX_PLATFORMS": "cpu"}
 
 
