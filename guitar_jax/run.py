@@ -30,13 +30,13 @@ from guitar_jax.evaluate import iqm, make_evaluator, standard_error
 def _enable_compile_cache() -> None:
     """Persistent XLA cache: a second run of the same config skips its 15-60 s compiles.
 
-    In $JAX_COMPILATION_CACHE_DIR when set (JAX's own variable), else in the package's cache
-    folder. The folder's path, as a string, is part of every cache key on this jaxlib (JAX puts
-    the GPU autotune folder under it into the compile options), so the same folder named through
-    a symlink misses every entry."""
+    In the folder JAX already has (its $JAX_COMPILATION_CACHE_DIR, or jax_compilation_cache_dir
+    set by the caller), else in the package's cache folder. The folder's path, as a string, is
+    part of every cache key on this jaxlib (JAX puts the GPU autotune folder under it into the
+    compile options), so the same folder named through a symlink misses every entry."""
     from guitar_jax.paths import cache_dir
 
-    folder = os.environ.get("JAX_COMPILATION_CACHE_DIR") or str(cache_dir() / "xla")
+    folder = jax.config.jax_compilation_cache_dir or str(cache_dir() / "xla")
     jax.config.update("jax_compilation_cache_dir", folder)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
 
