@@ -1,6 +1,8 @@
 """From a Config to the pieces of a run: env, datasets, reset distribution, algorithm, references."""
 
 import dataclasses
+import logging
+import time
 
 import jax
 import numpy as np
@@ -10,6 +12,8 @@ from guitar_jax import resets as resets_lib
 from guitar_jax.agents import bc
 from guitar_jax.config import Config, ConfigError
 from guitar_jax.evaluate import make_evaluator
+
+log = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass
@@ -83,6 +87,9 @@ def reference_returns(exp: Experiment, key, with_bc: bool = True) -> dict:
     from guitar_jax.data import load_named_policy
 
     cfg, env = exp.cfg, exp.env
+    log.info("reference returns on %s: random, expert and pi* policies (%d episodes each)%s ...", cfg.env,
+             cfg.eval_episodes, " and a BC fit" if with_bc else "")
+    t0 = time.time()
     out = {}
     keys = jax.random.split(key, 4)
     out["random"] = float(make_evaluator(env, None, cfg.eval_episodes)(None, keys[0])["eval/return"])
@@ -98,4 +105,6 @@ def reference_returns(exp: Experiment, key, with_bc: bool = True) -> dict:
     if with_bc:
         network, params = bc_policy(cfg, [exp.expert], keys[3])
         out["bc"] = float(make_evaluator(env, network, cfg.eval_episodes)(params, keys[3])["eval/return"])
+    shown = ", ".join(f"{k} {'n/a' if v is None else f'{v:.1f}'}" for k, v in out.items())
+    log.info("reference returns: %s (%.0f s)", shown, time.time() - t0)
     return out

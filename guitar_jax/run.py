@@ -10,6 +10,7 @@ import datetime
 import errno
 import functools
 import json
+import logging
 import math
 import os
 import shutil
@@ -25,6 +26,8 @@ from guitar_jax import checkpoint
 from guitar_jax.config import (ALGOS, Config, ConfigError, apply_overrides, config_from_dict, diff, load_config,
                                parse_sets, valid_keys)
 from guitar_jax.evaluate import iqm, make_evaluator, standard_error
+
+log = logging.getLogger("guitar_jax.run")  # not __name__: that is "__main__" under python -m
 
 
 def _enable_compile_cache() -> None:
@@ -168,6 +171,7 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
     t_start = time.time()
     key = jax.random.key(cfg.seed)
     _, k_ref, k_init, k_eval = jax.random.split(key, 4)
+    log.info("setting up %s on %s (%s preset): datasets, reset distribution ...", cfg.algo, cfg.env, cfg.preset)
     exp, algo, init, chunk, evaluator, per_eval = _program(cfg)
     ref_path = run_dir / "references.json"
     # The references (evaluations of pi*, the expert and random, and a BC fit) are not training:
@@ -198,6 +202,9 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
             lines = (run_dir / "metrics.jsonl").read_text().splitlines()
             evals = [json.loads(line) for line in lines[:done_evals]]
             (run_dir / "metrics.jsonl").write_text("".join(line + "\n" for line in lines[:done_evals]))
+        if done_evals < n_evals:
+            log.info("training: %s env steps per seed in %d evaluation periods; the first one includes compiling "
+                     "the training program (minutes on a CPU, then cached for later runs)", f"{total_steps:,}", n_evals)
         bar = tqdm(total=total_steps, initial=done_evals * per_eval * algo.env_steps_per_iteration,
                    unit="step", unit_scale=True, disable=not progress, dynamic_ncols=True,
                    desc=f"{cfg.algo} {cfg.env}")
@@ -302,8 +309,33 @@ def resolve(args) -> tuple[Config, Path]:
     return cfg, None
 
 
+class _StderrHandler(logging.StreamHandler):
+    """Writes to whatever sys.stderr is at the time (pytest's capture, a redirected notebook)."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, _):
+        pass
+
+
+def _show_stages() -> None:
+    """The CLI's stage lines (datasets, references, compiling) on stderr, once per process: a first
+    run on a fresh machine spends minutes before the first progress-bar step."""
+    logger = logging.getLogger("guitar_jax")
+    if not any(isinstance(h, _StderrHandler) for h in logger.handlers):
+        handler = _StderrHandler()
+        handler.setFormatter(logging.Formatter("%(asctime)s %(message)s", datefmt="%H:%M:%S"))
+        logger.addHandler(handler)
+        logger.setLevel(logging.INFO)
+        logger.propagate = False
+
+
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    _show_stages()
     if args.list_keys:
         print("\n".join(valid_keys()))
         return 0

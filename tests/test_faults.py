@@ -20,6 +20,7 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
+from cli_helpers import cli_error
 
 from guitar_jax import checkpoint
 from guitar_jax import run as run_lib
@@ -313,7 +314,7 @@ def test_diverging_run_stops_naming_the_iteration_and_keeps_its_checkpoint(unint
     assert in_process_main(["--resume", str(run_dir), "--no-progress"]) == 2
     err = capsys.readouterr().err
     step_1 = run_dir.resolve() / "checkpoints" / "step_000000001"
-    assert err.startswith("error: ") and "became non-finite (NaN or inf) at outer iteration 3" in err, err
+    assert "became non-finite (NaN or inf) at outer iteration 3" in cli_error(err), err
     assert f"Last good checkpoint: {step_1}" in err
     assert len(rows(run_dir)) == 1  # the diverged chunk wrote no row ...
     assert checkpoints(run_dir) == ["step_000000001", "step_000000002.orbax-checkpoint-tmp-123"]  # ... nor a step
@@ -357,6 +358,13 @@ def test_sigkill_then_resume_equals_uninterrupted(killed_run, uninterrupted):
     assert comparable(run_dir) == comparable(whole)
     assert checkpoints(run_dir) == ["step_000000001", "step_000000002", "step_000000003"]
     assert json.loads((run_dir / "summary.json").read_text())["finished"]
+    # A user sees each stage before the first progress-bar step: the first CLI process computed the
+    # references, the resumed one read them back.
+    first_log = (killed_run.tmp / "killed.log").read_text()
+    for stage in ("setting up mm on pointmass (cpu preset)", "reference returns on pointmass: random, expert",
+                  "reference returns: random ", f"training: {STEPS:,} env steps per seed in 3 evaluation periods"):
+        assert stage in first_log, first_log[-3000:]
+    assert "reference returns" not in resumed.stderr and "training: " in resumed.stderr, resumed.stderr[-3000:]
     print(f"subprocess: first checkpoint after {killed_run.first_s:.0f} s, resume took {killed_run.resume_s:.0f} s")
 
 

@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from cli_helpers import cli_error
 
 import guitar_jax as gj
 from guitar_jax import checkpoint
@@ -50,7 +51,7 @@ def nothing_left(out: Path) -> bool:
 def refused(cli, *argv, expect: str):
     rc, err, out = cli(*argv)
     assert rc == 2, err
-    assert err.startswith("error: ") and expect in err, err
+    assert expect in cli_error(err), err
     assert nothing_left(out), list(out.rglob("*"))
     return err
 

@@ -17,10 +17,14 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import logging
+import time
 from pathlib import Path
 
 from guitar_jax.data.collection import collect, load_named_policy
 from guitar_jax.data.format import FORMAT_VERSION, Dataset
+
+log = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -177,7 +181,12 @@ def get_dataset(name: str, *, cache_root: str | Path | None = None, regenerate: 
     if path.is_file() and not regenerate:
         ds = Dataset.load(path)
     else:
+        # First use: minutes on a CPU for the 100k-pair sets, so the CLI says what it is doing.
+        log.info("dataset %s: collecting %s transitions with policy %s on %s (first use, done once) ...",
+                 name, f"{setting.n:,}", setting.policy, setting.env)
+        t0 = time.time()
         ds = build(setting, env, policy)
         ds.save(path)
+        log.info("dataset %s: collected in %.0f s, cached at %s", name, time.time() - t0, path)
     ds.check_env(env)
     return ds
