@@ -9,6 +9,9 @@ run (so a run cut by a time limit keeps what finished):
 
     python benchmarks/ppo_variants.py --out runs/ppo_variants --steps 20000000 --seeds 2
     python benchmarks/ppo_variants.py --out /tmp/pv --smoke        # tiny sizes, CPU
+    python benchmarks/ppo_variants.py --env pointmass --steps 1000000 --ppo-envs 256 --ppo-unrolls 8 \
+        --seeds 2 --brax --out /tmp/pv        # the CPU A/B (2 cores, ~20 min), Brax's ppo.train beside
+    python benchmarks/ppo_variants.py --out /tmp/pv --summarise   # the table of a finished run
 """
 
 import argparse
@@ -39,32 +42,59 @@ def main(argv=None):
     p.add_argument("--seeds", type=int, default=1)
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     p.add_argument("--smoke", action="store_true")
+    p.add_argument("--brax", action="store_true", help="also Brax's ppo.train on the same budget, each seed")
+    p.add_argument("--summarise", action="store_true", help="only print the table of the JSONs already in --out")
+    try:
+        from benchmarks.vs_brax import SMOKE, Budget, add_ppo_size_args, brax_ppo, ours_ppo, with_ppo_sizes
+    except ImportError:  # run as a script
+        from vs_brax import SMOKE, Budget, add_ppo_size_args, brax_ppo, ours_ppo, with_ppo_sizes
+    add_ppo_size_args(p)
     args = p.parse_args(argv)
+    if args.summarise:
+        summarise(Path(args.out))
+        return 0
 
     import guitar_jax as gj
+    from guitar_jax.brax_compat import install_brax_shim
 
-    try:
-        from benchmarks.vs_brax import SMOKE, Budget, ours_ppo
-    except ImportError:  # run as a script
-        from vs_brax import SMOKE, Budget, ours_ppo
-    budget = SMOKE if args.smoke else dataclasses.replace(Budget(), ppo_steps=args.steps)
+    install_brax_shim()
+    budget = SMOKE if args.smoke else with_ppo_sizes(dataclasses.replace(Budget(), ppo_steps=args.steps), args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     env = gj.make_env(args.env)
     finals = {}
+    runs = [("brax", None)] * args.brax + [(name, VARIANTS[name]) for name in args.variants]
     for seed in range(args.seeds):
-        for name in args.variants:
-            print(f"ppo variant {name} {VARIANTS[name]} seed {seed}", flush=True)
+        for name, overrides in runs:
+            print(f"ppo variant {name} {overrides} seed {seed}", flush=True)
             t0 = time.perf_counter()
-            res = ours_ppo(env, budget, seed, **VARIANTS[name])
-            res.update(variant=name, overrides=VARIANTS[name], seed=seed, env=args.env,
+            res = brax_ppo(env, budget, seed) if overrides is None else ours_ppo(env, budget, seed, **overrides)
+            res.update(variant=name, overrides=overrides, seed=seed, env=args.env, budget=dataclasses.asdict(budget),
                        total_walltime_s=time.perf_counter() - t0)
             (out / f"{name}-s{seed}.json").write_text(json.dumps(res, indent=2))
             finals.setdefault(name, []).append(res["final_return"])
             print(f"  {name} seed {seed}: final return {res['final_return']:.1f}, steady {res['steady_sps']:,.0f} "
                   f"env steps/s", flush=True)
     print(json.dumps({k: {"finals": v, "mean": float(np.mean(v))} for k, v in finals.items()}, indent=2))
+    summarise(out)
     return 0
+
+
+def summarise(folder: Path) -> None:
+    """Per variant and seed: the mean eval return over the curve after step 0 (learning speed, less
+    noisy than the last point), the mean over its first 30% of steps, and the final return."""
+    rows = {}
+    for path in sorted(Path(folder).glob("*-s*.json")):
+        r = json.loads(path.read_text())
+        curve = [(s, ret) for s, ret in r["curve"] if s > 0]
+        horizon = max(s for s, _ in curve)
+        early = [ret for s, ret in curve if s <= 0.3 * horizon]
+        rows.setdefault(r["variant"], []).append((r["seed"], np.mean([ret for _, ret in curve]), np.mean(early),
+                                                  r["final_return"]))
+    print(f"\n{'variant':18s} {'curve mean (seeds)':>26s} {'first 30%':>20s} {'final':>20s}")
+    for name, rs in rows.items():
+        col = lambda i: " ".join(f"{x[i]:8.1f}" for x in rs)
+        print(f"{name:18s} {col(1):>26s} {col(2):>20s} {col(3):>20s}   mean of curve means {np.mean([x[1] for x in rs]):8.1f}")
 
 
 if __name__ == "__main__":

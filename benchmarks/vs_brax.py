@@ -176,6 +176,18 @@ def brax_sac(env, b: Budget, seed, between=None):
     return train_brax(fn, b, b.sac_steps, between)
 
 
+def add_ppo_size_args(p):
+    """--ppo-envs / --ppo-unrolls: a smaller PPO layout than Brax's Ant one (4096 envs x 16 unrolls),
+    e.g. to compare learning on a CPU; batch_size = envs * unrolls / minibatches on Brax's side."""
+    p.add_argument("--ppo-envs", type=int, default=None, help="override Budget.ppo_envs")
+    p.add_argument("--ppo-unrolls", type=int, default=None, help="override Budget.ppo_unrolls")
+
+
+def with_ppo_sizes(budget, args):
+    sizes = {"ppo_envs": args.ppo_envs, "ppo_unrolls": args.ppo_unrolls}
+    return dataclasses.replace(budget, **{k: v for k, v in sizes.items() if v})
+
+
 RUNNERS = {("ppo", "ours"): ours_ppo, ("ppo", "brax"): brax_ppo, ("sac", "ours"): ours_sac, ("sac", "brax"): brax_sac}
 
 
@@ -188,6 +200,7 @@ def main(argv=None):
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--ppo-steps", type=int, default=None, help="override Budget.ppo_steps")
     p.add_argument("--sac-steps", type=int, default=None, help="override Budget.sac_steps")
+    add_ppo_size_args(p)
     p.add_argument("--smoke", action="store_true", help="tiny sizes, 1 seed: proves the pipeline end to end on CPU")
     args = p.parse_args(argv)
 
@@ -199,6 +212,7 @@ def main(argv=None):
         budget = dataclasses.replace(budget, ppo_steps=args.ppo_steps)
     if args.sac_steps:
         budget = dataclasses.replace(budget, sac_steps=args.sac_steps)
+    budget = with_ppo_sizes(budget, args)
     seeds = 1 if args.smoke else args.seeds
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
