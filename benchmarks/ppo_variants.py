@@ -1,11 +1,16 @@
-"""Which of our PPO's departures from Brax's ppo.train changes learning on Ant (a GPU A/B).
+"""Which of our PPO's departures from Brax's ppo.train changes learning (an A/B, CPU or GPU).
 
 benchmarks/vs_brax.py found our PPO behind Brax's at the same budget (H100, 2026-12-15, 20M env
-steps: ours 934-1361, Brax 2639-2860). PPOConfig has switches for the differences: Brax's swish
-activation, its observation-statistics order (normalize_first), GAE recomputed in every
-minibatch of whole unrolls (gae_per_minibatch) and its advantage estimator (advantage="brax"). This trains our PPO on vs_brax.py's budget and
-evaluation with each variant, seeds outermost, writing <out>/<variant>-s<seed>.json after every
-run (so a run cut by a time limit keeps what finished):
+steps on Ant: ours 934-1361, Brax 2639-2860). PPOConfig has switches for the differences: the
+activation (ReLU until 2026-12-17, swish as Brax's since), its observation-statistics order
+(normalize_first), GAE recomputed in every minibatch of whole unrolls (gae_per_minibatch) and
+its advantage estimator (advantage="brax"). This trains our PPO on vs_brax.py's budget and
+evaluation with each variant (and with --brax Brax's ppo.train), seeds outermost, writing
+<out>/<variant>-s<seed>.json after every run (so a run cut by a time limit keeps what finished).
+On CPU (2026-12-17, 256 envs) the gap reproduced on pointmass and the activation alone closed it
+(curve means, 2 seeds: ReLU -40, swish -10, Brax -13; the three orders -20 to -40), and on Ant
+swish learnt faster than ReLU over 1M steps (697 vs 506; final 1203 / 726 vs 384 / 409):
+benchmarks/results/ppo_variants-cpu2-AMD-EPYC-2026-12-17-summary.txt.
 
     python benchmarks/ppo_variants.py --out runs/ppo_variants --steps 20000000 --seeds 2
     python benchmarks/ppo_variants.py --out /tmp/pv --smoke        # tiny sizes, CPU
@@ -25,6 +30,7 @@ import numpy as np
 BRAX = {"activation": "swish", "normalize_first": True, "gae_per_minibatch": True, "advantage": "brax"}
 VARIANTS = {
     "ours": {},
+    "relu": {"activation": "relu"},  # the default before 2026-12-17
     "swish": {"activation": "swish"},
     "normalize_first": {"normalize_first": True},
     "gae_per_minibatch": {"gae_per_minibatch": True},

@@ -13,7 +13,7 @@ Both sides get the same env (`gj.make_env(env)`, a brax.envs.base.Env, handed to
 unchanged), the same hyperparameters where both have them (Brax's Ant PPO values; the paper's
 SAC values with Brax's actor-step layout: num_envs envs stepped once, then grad_steps updates),
 the same number of env steps and evaluation points, and deterministic evaluation on
-`eval_episodes` episodes. Known differences: Brax's PPO networks use swish, ours ReLU; our SAC
+`eval_episodes` episodes. Known differences: our PPO's orders of GAE and normaliser (guitar_jax/agents/ppo.py); our SAC
 uses SB3's loss conventions (see guitar_jax/agents/sac.py), Brax its own; Adam (not optimistic)
 on both sides here, for parity.
 

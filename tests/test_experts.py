@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from guitar_jax.experts import train
+from guitar_jax.experts.recipes import RECIPES
 
 
 def test_unknown_recipe_lists_the_valid_ones():
@@ -93,8 +94,9 @@ def test_resume_refuses_a_state_of_another_env_or_a_corrupt_file(resumed_pointma
     (other / meta.name).write_text(json.dumps({**record, "fingerprint": "0" * 16}))
     with pytest.raises(ValueError, match="written for env fingerprint 0{16}.*delete the pair"):
         train.train("pointmass", env_steps=51_200, state_dir=other, log=lambda m: None)
-    (other / meta.name).write_text(json.dumps({**record, "ppo": {**record["ppo"], "activation": "swish"}}))
-    with pytest.raises(ValueError, match=r"other PPO settings \(activation: 'swish' there, 'relu' now\)"):
+    now = RECIPES["pointmass"].ppo.activation
+    (other / meta.name).write_text(json.dumps({**record, "ppo": {**record["ppo"], "activation": "tanh"}}))
+    with pytest.raises(ValueError, match=rf"other PPO settings \(activation: 'tanh' there, '{now}' now\)"):
         train.train("pointmass", env_steps=51_200, state_dir=other, log=lambda m: None)
     (other / meta.name).write_text(json.dumps(record))
     (other / blob.name).write_bytes(blob.read_bytes()[:100])

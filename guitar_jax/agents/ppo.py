@@ -21,10 +21,12 @@ single transitions; V of the true next observation is used at time-limit truncat
 zeroes those steps' advantages instead); and the normaliser is updated after the SGD epochs,
 not before, so the behaviour log-probabilities match the policy being optimised (in Brax's
 order the normaliser moves between acting and the first minibatch, so that ratio is not 1).
-Networks are ReLU (Brax's PPO: swish), and the advantages GAE's (Brax's: a one-step advantage on
-the lambda-returns). Each of these has a switch (PPOConfig.activation, normalize_first,
-gae_per_minibatch (minibatches are then whole unrolls, as Brax's), advantage), so that
-benchmarks/ppo_variants.py can tell which of them changes learning against Brax's ppo.train.
+The advantages are GAE's (Brax's: a one-step advantage on the lambda-returns). Each of these has
+a switch (normalize_first, gae_per_minibatch (minibatches are then whole unrolls, as Brax's),
+advantage), as has the networks' activation: swish, Brax's, by default. benchmarks/ppo_variants.py
+found the activation to be what made our PPO learn slower than Brax's ppo.train (with ReLU;
+pointmass and Ant on CPU, 2026-12-17: benchmarks/results/ppo_variants-*); the three orders
+changed less.
 """
 
 import dataclasses
@@ -72,7 +74,9 @@ class PPOConfig:
     normalize_observations: bool = True  # brax running_statistics, in PolicyParams.normalizer
     policy_hidden: tuple[int, ...] = (32, 32, 32, 32)  # Brax's PPO policy
     value_hidden: tuple[int, ...] = (256, 256, 256, 256, 256)  # Brax's PPO value network
-    activation: str = "relu"  # hidden activation of both networks (Brax's PPO: "swish")
+    # Hidden activation of both networks. Swish, as Brax's PPO: with ReLU our PPO learnt pointmass
+    # and Ant clearly slower (benchmarks/ppo_variants.py on CPU, 2026-12-17).
+    activation: str = "swish"
     # Brax's orders, for comparison with its ppo.train (module docstring): the batch enters the
     # observation statistics before the SGD epochs, and GAE is recomputed in every minibatch with
     # the current value net, minibatches being whole unrolls.

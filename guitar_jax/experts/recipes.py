@@ -34,9 +34,9 @@ class Recipe:
 _ANT_PPO = PPOConfig()  # the defaults are Brax's Ant setting
 _HUMANOID_PPO = PPOConfig(unroll_length=10, num_unrolls=16, num_minibatches=32, num_updates_per_batch=8,
                           entropy_cost=1e-3, reward_scale=0.1)
-# The activation is pinned: maze training spans several GPU calls (--state-dir), and a state saved
-# under one activation cannot resume under another (experts/resume.py refuses it).
-_MAZE_PPO = PPOConfig(gamma=0.99, reward_scale=1.0, activation="relu")
+# A saved training state (--state-dir) records its PPO settings, the activation among them;
+# experts/resume.py refuses to resume it under others.
+_MAZE_PPO = PPOConfig(gamma=0.99, reward_scale=1.0)
 _POINTMASS_PPO = PPOConfig(unroll_length=10, num_unrolls=4, num_minibatches=8, num_updates_per_batch=4,
                            gamma=0.95, reward_scale=1.0, policy_hidden=(64, 64), value_hidden=(64, 64))
 
