@@ -38,6 +38,9 @@ VARIANTS = {
     "swish_normalize_first": {"activation": "swish", "normalize_first": True},
     "brax_all": BRAX,
 }
+# Without "swish" and "swish_normalize_first": since swish became the default they are the same
+# runs as "ours" and "normalize_first" (kept by name for the records made before).
+DEFAULT_VARIANTS = ["ours", "relu", "normalize_first", "gae_per_minibatch", "brax_advantage", "brax_all"]
 
 
 def main(argv=None):
@@ -46,7 +49,7 @@ def main(argv=None):
     p.add_argument("--env", default="ant")
     p.add_argument("--steps", type=int, default=20_000_000)
     p.add_argument("--seeds", type=int, default=1)
-    p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    p.add_argument("--variants", nargs="+", default=DEFAULT_VARIANTS, choices=list(VARIANTS))
     p.add_argument("--smoke", action="store_true")
     p.add_argument("--brax", action="store_true", help="also Brax's ppo.train on the same budget, each seed")
     p.add_argument("--summarise", action="store_true", help="only print the table of the JSONs already in --out")

@@ -8,8 +8,8 @@
 #   latency:      the learner episodes' latency (benchmarks/learner_latency.py) under XLA settings, one
 #                 process each: default, command buffers over while loops / conditionals (CUDA graphs)
 #   ppo_variants: our PPO on Ant with each of Brax's orders / activation switched on (ppo_variants.py),
-#                 ${PPO_STEPS:-20M} env steps, ${SEEDS:-2} seeds, seeds outermost, ${VARIANTS} (default: all but ours, whose
-#                 H100 curve vs_brax_ppo-gpu-h100-2026-12-15-20M.log has)
+#                 ${PPO_STEPS:-20M} env steps, ${SEEDS:-2} seeds, seeds outermost, ${VARIANTS} (default: all but relu, the old
+#                 default, whose H100 curve vs_brax_ppo-gpu-h100-2026-12-15-20M.log has; ours is swish now)
 #   ttt:          wall-clock of GUITAR (PPO, 4096 envs) to 90% of pi* on ant_long_legs (needs the
 #                 shipped ant and ant_long_legs policies); ${TTT_STEPS} env steps (default 300M, more than
 #                 the time budget allows at ~0.9M/s, so the budget ends the run, not the step count)
@@ -39,7 +39,7 @@ case $what in
       XLA_FLAGS="--xla_gpu_enable_command_buffer=$b,WHILE,CONDITIONAL" python3 -u benchmarks/learner_latency.py --label cmdbuf_while --out $f
       XLA_FLAGS="--xla_gpu_enable_command_buffer=$b,WHILE,CONDITIONAL --xla_gpu_graph_min_graph_size=1" python3 -u benchmarks/learner_latency.py --label cmdbuf_while_min1 --out $f') ;;
   ppo_variants) cmd=(python3 -u benchmarks/ppo_variants.py --steps "${PPO_STEPS:-20000000}" --seeds "${SEEDS:-2}"
-                    --variants ${VARIANTS:-brax_all swish normalize_first brax_advantage gae_per_minibatch} --out "$OUT/results/ppo_variants") ;;
+                    --variants ${VARIANTS:-ours brax_all normalize_first brax_advantage gae_per_minibatch} --out "$OUT/results/ppo_variants") ;;
   # ${LEARNER}: the learner samples' source (default rollout: the episodes cost 1.7 s per update on an H100).
   ttt) cmd=(python3 -u benchmarks/time_to_target.py --frac 0.9 -- --env ant_long_legs --algo guitar --preset paper
             --set solver=ppo --set num_envs=4096 --set disc_every=1000000 --set eval_every=5000000
