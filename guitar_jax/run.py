@@ -203,9 +203,9 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
             evals = [json.loads(line) for line in lines[:done_evals]]
             (run_dir / "metrics.jsonl").write_text("".join(line + "\n" for line in lines[:done_evals]))
         if done_evals < n_evals:
-            log.info("training: %s env steps per seed in %d evaluation periods%s; the next one includes compiling the "
+            log.info("training: %s env steps per seed in %d evaluation period%s%s; the next one includes compiling the "
                      "training program (minutes on a CPU; loaded from the cache when this config was compiled before)",
-                     f"{total_steps:,}", n_evals, f" ({done_evals} done)" if done_evals else "")
+                     f"{total_steps:,}", n_evals, "" if n_evals == 1 else "s", f" ({done_evals} done)" if done_evals else "")
         bar = tqdm(total=total_steps, initial=done_evals * per_eval * algo.env_steps_per_iteration,
                    unit="step", unit_scale=True, disable=not progress, dynamic_ncols=True,
                    desc=f"{cfg.algo} {cfg.env}")
