@@ -52,12 +52,17 @@ def run_one(args, algo: str, runs: Path) -> dict:
         cmd += ["--set", kv]
     print("$", " ".join(cmd[1:]), flush=True)
     t0 = time.time()
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    # stderr (the CLI's stage lines, evaluation logs, an error) is shown as it comes and kept.
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    lines = []
+    for line in proc.stderr:
+        sys.stderr.write(line)
+        lines.append(line.rstrip("\n"))
+    returncode = proc.wait()
     wall = time.time() - t0
-    sys.stderr.write(proc.stderr)
     summaries = sorted(out.glob("*/summary.json"))
-    if proc.returncode != 0 or not summaries:
-        error = next((line for line in proc.stderr.splitlines() if line.startswith("error:")), f"rc {proc.returncode}")
+    if returncode != 0 or not summaries:
+        error = next((line for line in lines if line.startswith("error:")), f"rc {returncode}")
         return {"algo": algo, "error": error, "wall_s": wall, "command": " ".join(cmd[1:])}
     summary = json.loads(summaries[-1].read_text())
     return {**summary, "wall_s": wall, "command": " ".join(cmd[1:])}
