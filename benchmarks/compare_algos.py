@@ -5,8 +5,9 @@
 
 Each algorithm runs as its own `python -m guitar_jax.run` process (the CLI users run, with its
 defaults: the cpu preset unless --preset says otherwise), one after the other; the table takes each
-run's `summary.json`: the learner's ground-truth return (mean and standard error over all seeds'
-evaluation episodes of the last evaluation) beside the expert, pi*, BC and random references.
+run's `summary.json`: the learner's ground-truth return at the last evaluation (each seed's mean
+over its evaluation episodes; their mean and standard error across seeds) beside the expert, pi*,
+BC and random references.
 Writes benchmarks/results/compare_algos-<env>-<machine>-<date>.json and prints a markdown table.
 An algorithm the CLI refuses for the setting (FILTER where the expert's body differs from the
 learner's) is reported with the CLI's error line instead of a return.
@@ -73,7 +74,7 @@ def fmt(x, digits=1):
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| algo | learner return (mean +- s.e.) | env steps per seed | expert | pi* | BC(pi_E) | random | wall-clock |",
+    lines = ["| algo | learner return (mean +- s.e. over seeds) | env steps per seed | expert | pi* | BC(pi_E) | random | wall-clock |",
              "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if "error" in r:
