@@ -1,0 +1,59 @@
+"""What XLA makes of one SAC gradient step: op counts of the compiled scan body, fusions by shape.
+
+    python benchmarks/sac_update_hlo.py [--obs 27 --act 8] [--plain-adam]
+
+Compiles `Learning.update` (64 gradient steps in a lax.scan, scan_unroll 1, batch 256, 2 x 256) on
+this backend and prints, for the scan's loop body (one gradient step), the count of each HLO op
+(fusion, dot, copy, ...) and the output shapes of its fusions. Why: on 2 CPU cores the update runs
+below the matmul roofline; the dots are a fixed cost, and the count of elementwise fusions and
+copies per step is what the optimiser, Polyak averaging and the loop carry add around them.
+"""
+
+import argparse
+import collections
+import re
+
+import guitar_jax  # noqa: F401  (its XLA:CPU flag, as in every other benchmark)
+import jax
+
+from guitar_jax.agents import replay as replay_lib
+from guitar_jax.agents import sac
+
+
+def computations(hlo_text: str) -> list[str]:
+    return re.split(r"\n(?=\S.*\{\n)", hlo_text)
+
+
+def op_counts(computation: str) -> collections.Counter:
+    ops = collections.Counter()
+    for line in computation.split("\n")[1:]:
+        m = re.search(r"= \S+ (\w[\w-]*)\(", line)
+        if m:
+            ops[m.group(1)] += 1
+    return ops
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--obs", type=int, default=27)
+    p.add_argument("--act", type=int, default=8)
+    p.add_argument("--plain-adam", action="store_true", help="Adam instead of the paper's optimistic Adam")
+    args = p.parse_args()
+    cfg = sac.SACConfig(grad_steps=64, batch_size=256, scan_unroll=1, optimistic=not args.plain_adam)
+    learning = sac.make_learning(cfg, args.obs, args.act, decay_steps=10**6)
+    learner = learning.init(jax.random.key(0))
+    buffer = replay_lib.init(100_000, args.obs, args.act)
+    text = jax.jit(learning.update).lower(learner, buffer, None, jax.random.key(1)).compile().as_text()
+    body = max(computations(text), key=lambda c: c.count(" fusion("))  # the scan body has the most
+    print(f"{jax.devices()[0].device_kind}; parameter leaves in the learner state: {len(jax.tree.leaves(learner))}")
+    print("ops per gradient step:", dict(op_counts(body).most_common(8)))
+    fusion_lines = [line for line in body.split("\n") if " fusion(" in line]
+    tuples = sum(1 for line in fusion_lines if re.search(r"= \(", line))  # a tuple-shaped output
+    shapes = collections.Counter(m.group(1) for m in re.finditer(r"= (\S+) fusion\(", body))
+    print(f"fusions by output shape ({tuples} multi-output):")
+    for shape, k in shapes.most_common(12):
+        print(f"  {k:4d}  {shape}")
+
+
+if __name__ == "__main__":
+    main()
