@@ -51,7 +51,8 @@ def run_one(args, algo: str, runs: Path) -> dict:
         cmd += ["--steps", str(args.steps)]
     for kv in args.set:
         cmd += ["--set", kv]
-    print("$", " ".join(cmd[1:]), flush=True)
+    command = " ".join(cmd[1:])
+    print("$", command, flush=True)
     t0 = time.time()
     # stderr (the CLI's stage lines, evaluation logs, an error) is shown as it comes and kept.
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -64,9 +65,9 @@ def run_one(args, algo: str, runs: Path) -> dict:
     summaries = sorted(out.glob("*/summary.json"))
     if returncode != 0 or not summaries:
         error = next((line for line in lines if line.startswith("error:")), f"rc {returncode}")
-        return {"algo": algo, "error": error, "wall_s": wall, "command": " ".join(cmd[1:])}
+        return {"algo": algo, "error": error, "wall_s": wall, "command": command}
     summary = json.loads(summaries[-1].read_text())
-    return {**summary, "wall_s": wall, "command": " ".join(cmd[1:])}
+    return {**summary, "wall_s": wall, "command": command}
 
 
 def fmt(x, digits=1):
@@ -91,10 +92,10 @@ def main(argv=None):
     args = _parse(argv)
     runs = args.runs or Path(tempfile.mkdtemp(prefix="compare_algos-"))
     rows = [run_one(args, algo, runs) for algo in args.algos]
-    date = datetime.date.today().isoformat()
-    out = args.out or Path(__file__).parent / "results" / f"compare_algos-{args.env}-{machine_name()}-{date}.json"
+    date, machine = datetime.date.today().isoformat(), machine_name()
+    out = args.out or Path(__file__).parent / "results" / f"compare_algos-{args.env}-{machine}-{date}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"env": args.env, "seeds": args.seeds, "date": date, "machine": machine_name(),
+    out.write_text(json.dumps({"env": args.env, "seeds": args.seeds, "date": date, "machine": machine,
                                "argv": sys.argv[1:], "rows": rows}, indent=2))
     print(table(rows))
     print(f"wrote {out}; run folders under {runs}")

@@ -24,13 +24,13 @@ def computations(hlo_text: str) -> list[str]:
     return re.split(r"\n(?=\S.*\{\n)", hlo_text)
 
 
-def op_counts(computation: str) -> collections.Counter:
-    ops = collections.Counter()
-    for line in computation.split("\n")[1:]:
-        m = re.search(r"= \S+ (\w[\w-]*)\(", line)
-        if m:
-            ops[m.group(1)] += 1
-    return ops
+# "%name = SHAPE op(" where SHAPE is one array type or a tuple of them (a multi-output op).
+_INSTRUCTION = re.compile(r"= (\([^)]*\)|\S+) (\w[\w-]*)\(")
+
+
+def instructions(computation: str) -> list[tuple[str, str]]:
+    """(output shape, op name) of each instruction of an HLO computation, its header skipped."""
+    return [(m.group(1), m.group(2)) for line in computation.split("\n")[1:] if (m := _INSTRUCTION.search(line))]
 
 
 def main():
@@ -46,10 +46,10 @@ def main():
     text = jax.jit(learning.update).lower(learner, buffer, None, jax.random.key(1)).compile().as_text()
     body = max(computations(text), key=lambda c: c.count(" fusion("))  # the scan body has the most
     print(f"{jax.devices()[0].device_kind}; parameter leaves in the learner state: {len(jax.tree.leaves(learner))}")
-    print("ops per gradient step:", dict(op_counts(body).most_common(8)))
-    fusion_lines = [line for line in body.split("\n") if " fusion(" in line]
-    tuples = sum(1 for line in fusion_lines if re.search(r"= \(", line))  # a tuple-shaped output
-    shapes = collections.Counter(m.group(1) for m in re.finditer(r"= (\S+) fusion\(", body))
+    ops = instructions(body)
+    print("ops per gradient step:", dict(collections.Counter(op for _, op in ops).most_common(8)))
+    shapes = collections.Counter(shape for shape, op in ops if op == "fusion")
+    tuples = sum(k for shape, k in shapes.items() if shape.startswith("("))
     print(f"fusions by output shape ({tuples} multi-output):")
     for shape, k in shapes.most_common(12):
         print(f"  {k:4d}  {shape}")
