@@ -102,3 +102,25 @@ def test_resume_refuses_a_state_of_another_env_or_a_corrupt_file(resumed_pointma
     (other / blob.name).write_bytes(blob.read_bytes()[:100])
     with pytest.raises(ValueError, match="pointmass.ppo-state.msgpack: cannot resume.*delete"):
         train.train("pointmass", env_steps=51_200, state_dir=other, log=lambda m: None)
+
+
+def test_a_run_cut_off_mid_way_leaves_its_last_periodic_state(tmp_path):
+    """save_every=0 saves after every logged chunk: a process killed later resumes from there."""
+    from guitar_jax.experts import resume
+
+    class Killed(Exception):
+        pass
+
+    seen = []
+
+    def log(message):  # the third training chunk's line stands for the process being killed
+        seen.append(message)
+        if "env steps  return" in message and len(seen) == 3:
+            raise Killed
+
+    with pytest.raises(Killed):
+        train.train("pointmass", env_steps=76_800, state_dir=tmp_path, log=log, save_every=0.0)
+    record = json.loads(resume.paths(tmp_path, "pointmass")[1].read_text())
+    assert record["env_steps"] == 51_200 and record["calls"] == 1  # 20 of 30 PPO steps, saved after the second chunk
+    _, _, prov = train.train("pointmass", env_steps=76_800, state_dir=tmp_path, log=lambda m: None)
+    assert prov["env_steps"] == 76_800 and prov["calls"] == 2

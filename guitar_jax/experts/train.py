@@ -59,14 +59,17 @@ def build_agent(recipe: Recipe, seed: int):
 
 
 def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: float | None = None,
-          log_every: int = 10, log=print, num_envs: int | None = None, state_dir: Path | None = None) -> tuple:
+          log_every: int = 10, log=print, num_envs: int | None = None, state_dir: Path | None = None,
+          save_every: float = 600.0) -> tuple:
     """Trains recipe `name`; returns (network, policy params, provenance dict).
 
     Stops at `env_steps` (default the recipe's) or once `time_budget` seconds of training have
     passed, whichever comes first; the provenance says which. `num_envs` overrides the recipe's
     env batch (the GPU recipes' 2048-4096 envs are too many for a CPU). `state_dir`: resume from
     the PPO state saved there (if any) and save the final one there (experts/resume.py); env steps
-    count from the resumed state, and the provenance's wall-clock sums all calls.
+    count from the resumed state, and the provenance's wall-clock sums all calls. With a state_dir the
+    state is also saved every `save_every` seconds of training, so a process killed mid-run (a session
+    or device call cut off) loses at most that much.
     """
     recipe = get_recipe(name)
     if env_steps is not None:
@@ -100,7 +103,15 @@ def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: f
         compile_s = time.perf_counter() - t0
         done = chunk
         log(f"[{name}] compiled + first {chunk} steps in {compile_s:.1f} s; {per_step} env steps per PPO step")
-    t_train = time.perf_counter()
+    def save_state(state, wall):
+        totals = {"calls": prior["calls"] + 1, "wall_clock_s": prior["wall_clock_s"] + wall,
+                  "compile_s": prior["compile_s"] + compile_s}
+        if state_dir is not None:
+            resume.save(Path(state_dir), name, state, {"name": name, "fingerprint": env.fingerprint,
+                                                       "ppo": dataclasses.asdict(recipe.ppo), **totals})
+        return totals
+
+    t_train = last_save = time.perf_counter()
     while done < n_steps:
         state, metrics = run_chunk(state)
         done += chunk
@@ -111,13 +122,12 @@ def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: f
         if time_budget is not None and time.perf_counter() - t0 > time_budget:
             stopped = "time_budget"
             break
+        if state_dir is not None and time.perf_counter() - last_save > save_every:
+            save_state(state, time.perf_counter() - t0)
+            last_save = time.perf_counter()
     wall = time.perf_counter() - t0
     params = agent.policy(state)
-    totals = {"calls": prior["calls"] + 1, "wall_clock_s": prior["wall_clock_s"] + wall,
-              "compile_s": prior["compile_s"] + compile_s}
-    if state_dir is not None:
-        resume.save(Path(state_dir), name, state, {"name": name, "fingerprint": env.fingerprint,
-                                                   "ppo": dataclasses.asdict(recipe.ppo), **totals})
+    totals = save_state(state, wall)
 
     evaluate = make_evaluator(env, agent.network, recipe.eval_episodes)
     ev = jax.device_get(evaluate(params, jax.random.key(seed + 1)))
@@ -169,6 +179,8 @@ def main(argv=None) -> int:
     p.add_argument("--num-envs", type=int, default=None, help="env batch (default: the recipe's; fewer on a CPU)")
     p.add_argument("--state-dir", type=Path, default=None,
                    help="resume from the PPO state saved here, and save the final one here (experts/resume.py)")
+    p.add_argument("--save-every", type=float, default=600.0,
+                   help="with --state-dir, also save the state every this many seconds of training (default 600)")
     p.add_argument("--out", type=Path, default=PARAMS_DIR, help=f"folder for <name>.msgpack/.json (default {PARAMS_DIR})")
     args = p.parse_args(argv)
     for name in args.names:
@@ -176,7 +188,7 @@ def main(argv=None) -> int:
     for name in args.names:
         network, params, prov = train(name, args.seed, args.steps, args.time_budget,
                                       log=lambda m: print(m, flush=True), num_envs=args.num_envs,
-                                      state_dir=args.state_dir)
+                                      state_dir=args.state_dir, save_every=args.save_every)
         print(f"wrote {save(args.out, network, params, prov)}", flush=True)
     return 0
 
