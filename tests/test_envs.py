@@ -98,6 +98,9 @@ def test_spec_naming_missing_joint_names_file_and_field(tmp_path, monkeypatch):
         build_model(load_spec("bad"))
     with pytest.raises(SpecError, match=r"typo\.toml: unknown field\(s\) \['task.episode_lenght'\]"):
         load_spec("typo")
+    (tmp_path / "few.toml").write_text('base = "ant"\n[physics]\nmax_contact_points = 0\n')
+    with pytest.raises(SpecError, match=r"few\.toml: physics.max_contact_points must be an integer > 0.*got 0"):
+        load_spec("few")
 
 
 @pytest.mark.parametrize("name,warmup", [("ant", 10), ("humanoid", 14)])
@@ -165,6 +168,45 @@ def test_ant_driven_into_maze_wall_does_not_pass():
         finals[name] = max(ys)
     assert finals["ant"] > 2.5, finals
     assert finals["antmaze_umaze"] < 2.0 - 0.25 + 0.05, finals  # torso sphere radius 0.25
+
+
+def test_maze_contact_limit_is_what_mjx_reads_and_keeps_brax_numerics():
+    """MJX reads custom numerics by id (see build._limit_contacts): the limit must be the one it sees."""
+    from mujoco import mjx
+    from mujoco.mjx._src import collision_driver
+
+    maze, ant = gj.make_env("antmaze_umaze"), gj.make_env("ant")
+    assert load_spec("antmaze_block").max_contact_points == 24  # inherited from antmaze_umaze
+    assert collision_driver._numeric(maze.mjx_model, "max_contact_points") == 24
+    assert mjx.make_data(maze.mjx_model)._impl.contact.dist.shape == (24,)
+    assert mjx.make_data(ant.mjx_model)._impl.contact.dist.shape == (4,)  # no limit: the 4 feet
+    np.testing.assert_array_equal(maze.task.init_qpos, ant.task.init_qpos)  # Brax's init_qpos numeric kept
+
+
+def test_maze_contact_limit_leaves_the_accelerations_unchanged():
+    """Ants pressed into the U-maze's walls: qacc with the 24-contact limit equals the unlimited model's."""
+    import dataclasses
+
+    from mujoco import mjx
+
+    spec = load_spec("antmaze_umaze")
+    models = [mjx.put_model(build_model(dataclasses.replace(spec, max_contact_points=k))) for k in (None, 24)]
+    env = gj.make_env("antmaze_umaze")
+    n = 64
+    qpos, qvel, _ = jax.vmap(env.sample_start)(jax.random.split(jax.random.key(0), n))
+    # Torso 0.15-0.65 m from the wall south of the start cell (y = 2), legs at random angles:
+    # nearly every state touches the wall through its torso or legs (up to ~9 contacts at once).
+    qpos = qpos.at[:, 1].set(jnp.linspace(1.35, 1.85, n))
+    qpos = qpos.at[:, 7:].set(jax.random.uniform(jax.random.key(1), (n, 8), minval=-0.7, maxval=0.7))
+    forward = jax.jit(jax.vmap(lambda m, q, v: mjx.forward(m, mjx.make_data(m).replace(qpos=q, qvel=v)),
+                               in_axes=(None, 0, 0)))
+    full, limited = (forward(m, qpos, qvel) for m in models)
+    touching = np.asarray(full._impl.contact.dist) < 0
+    wall_ids = [i for i in range(env.mj_model.ngeom) if env.mj_model.geom(i).name.startswith("wall_")]
+    on_walls = (touching & np.isin(np.asarray(full._impl.contact.geom), wall_ids).any(-1)).sum(-1)
+    assert touching.sum(-1).max() <= 24 and (on_walls >= 1).mean() > 0.9 and on_walls.max() >= 6, on_walls
+    a, b = np.asarray(full.qacc), np.asarray(limited.qacc)
+    np.testing.assert_allclose(b, a, rtol=1e-4, atol=1e-4 * (1.0 + np.abs(a).max()))
 
 
 @pytest.mark.parametrize("name", ["pointmass", "ant_long_legs", "humanoid_long_thigh", "antmaze_block",

@@ -116,6 +116,25 @@ def _add_maze(spec: mujoco.MjSpec, maze: MazeSpec) -> None:
     spec.worldbody.add_site(name="goal", pos=[gx, gy, 0.1], size=[0.3, 0, 0], rgba=[1, 0, 0, 0.6])
 
 
+def _limit_contacts(spec: mujoco.MjSpec, k: int) -> None:
+    """MJX's `max_contact_points` custom numeric: each step keeps only the k deepest contacts.
+
+    MJX solves for every contact a model could have, touching or not (the maze's leg capsules x
+    wall boxes make 106 of them, Ant on open floor 4), so the limit cuts the solver's work where
+    only a few touch at once. Native MuJoCo ignores it. MJX reads a numeric as numeric_data[id],
+    which is its value only while every numeric before it holds one number; Brax's ant.xml starts
+    with init_qpos (15), so the limit goes first and the model's own numerics follow unchanged.
+    """
+    own = [(n.name, list(n.data), n.size) for n in spec.numerics]
+    for numeric in list(spec.numerics):
+        spec.delete(numeric)
+    first = spec.add_numeric(name="max_contact_points", data=[float(k)])
+    first.size = 1
+    for name, data, size in own:
+        numeric = spec.add_numeric(name=name, data=data)
+        numeric.size = size
+
+
 def build_mjspec(spec: VariantSpec, with_edits: bool = True) -> mujoco.MjSpec:
     """The variant as an (uncompiled) MjSpec; `with_edits=False` gives its base model."""
     mj_spec = mujoco.MjSpec.from_file(str(model_path(spec.model)))
@@ -130,6 +149,8 @@ def build_mjspec(spec: VariantSpec, with_edits: bool = True) -> mujoco.MjSpec:
             _apply_edit(mj_spec, edit)
         if spec.maze is not None:
             _add_maze(mj_spec, spec.maze)
+        if spec.max_contact_points is not None:
+            _limit_contacts(mj_spec, spec.max_contact_points)
     return mj_spec
 
 

@@ -10,7 +10,7 @@ from guitar_jax.paths import data_dir
 TASK_KINDS = ("ant", "humanoid", "maze", "reach")
 _TOP_KEYS = {"description", "model", "base", "task", "physics", "maze", "edit"}
 _TASK_KEYS = {"kind", "episode_length"}
-_PHYSICS_KEYS = {"substeps", "iterations", "ls_iterations"}
+_PHYSICS_KEYS = {"substeps", "iterations", "ls_iterations", "max_contact_points"}
 _MAZE_KEYS = {"map", "scaling", "wall_height", "success", "goal_radius", "hallway_rows", "hallway_rewards"}
 _EDIT_TARGETS = {"joints": ("range",), "geoms": ("radius", "size"), "bodies": ("mass",)}
 
@@ -58,6 +58,7 @@ class VariantSpec:
     base: str | None  # name of the spec this one extends
     root: str  # name of the spec at the bottom of the chain (no edits of its own)
     path: str
+    max_contact_points: int | None = None  # MJX keeps this many deepest contacts per step (None: all)
 
 
 def spec_names() -> list[str]:
@@ -140,6 +141,10 @@ def load_spec(name: str) -> VariantSpec:
     if episode_length <= 0:
         raise SpecError(f"{own_path}: task.episode_length must be > 0, got {episode_length}")
     physics = merged["physics"]
+    max_contacts = physics.get("max_contact_points")
+    if max_contacts is not None and (isinstance(max_contacts, bool) or not isinstance(max_contacts, int) or max_contacts <= 0):
+        raise SpecError(f"{own_path}: physics.max_contact_points must be an integer > 0 (or left out for all "
+                        f"contacts), got {max_contacts!r}")
     maze = None
     if task["kind"] == "maze":
         m = merged["maze"]
@@ -169,6 +174,7 @@ def load_spec(name: str) -> VariantSpec:
         base=own.get("base"),
         root=root_name,
         path=str(own_path),
+        max_contact_points=max_contacts,
     )
 
 
