@@ -142,7 +142,8 @@ def load_spec(name: str) -> VariantSpec:
         raise SpecError(f"{own_path}: task.episode_length must be > 0, got {episode_length}")
     physics = merged["physics"]
     max_contacts = physics.get("max_contact_points")
-    if max_contacts is not None and (isinstance(max_contacts, bool) or not isinstance(max_contacts, int) or max_contacts <= 0):
+    valid_limit = isinstance(max_contacts, int) and not isinstance(max_contacts, bool) and max_contacts > 0
+    if max_contacts is not None and not valid_limit:
         raise SpecError(f"{own_path}: physics.max_contact_points must be an integer > 0 (or left out for all "
                         f"contacts), got {max_contacts!r}")
     maze = None

@@ -103,6 +103,7 @@ def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: f
         compile_s = time.perf_counter() - t0
         done = chunk
         log(f"[{name}] compiled + first {chunk} steps in {compile_s:.1f} s; {per_step} env steps per PPO step")
+
     def save_state(state, wall):
         totals = {"calls": prior["calls"] + 1, "wall_clock_s": prior["wall_clock_s"] + wall,
                   "compile_s": prior["compile_s"] + compile_s}
