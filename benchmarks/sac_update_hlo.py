@@ -33,17 +33,21 @@ def instructions(computation: str) -> list[tuple[str, str]]:
     return [(m.group(1), m.group(2)) for line in computation.split("\n")[1:] if (m := _INSTRUCTION.search(line))]
 
 
+def ant_update(grad_steps: int = 64, optimistic: bool = True, obs: int = 27, act: int = 8):
+    """(Learning.update, learner, replay buffer) at the benchmarks' sizes: batch 256, 2 x 256, scan_unroll 1."""
+    cfg = sac.SACConfig(grad_steps=grad_steps, batch_size=256, scan_unroll=1, optimistic=optimistic)
+    learning = sac.make_learning(cfg, obs, act, decay_steps=10**6)
+    return learning.update, learning.init(jax.random.key(0)), replay_lib.init(100_000, obs, act)
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--obs", type=int, default=27)
     p.add_argument("--act", type=int, default=8)
     p.add_argument("--plain-adam", action="store_true", help="Adam instead of the paper's optimistic Adam")
     args = p.parse_args()
-    cfg = sac.SACConfig(grad_steps=64, batch_size=256, scan_unroll=1, optimistic=not args.plain_adam)
-    learning = sac.make_learning(cfg, args.obs, args.act, decay_steps=10**6)
-    learner = learning.init(jax.random.key(0))
-    buffer = replay_lib.init(100_000, args.obs, args.act)
-    text = jax.jit(learning.update).lower(learner, buffer, None, jax.random.key(1)).compile().as_text()
+    update, learner, buffer = ant_update(64, not args.plain_adam, args.obs, args.act)
+    text = jax.jit(update).lower(learner, buffer, None, jax.random.key(1)).compile().as_text()
     body = max(computations(text), key=lambda c: c.count(" fusion("))  # the scan body has the most
     print(f"{jax.devices()[0].device_kind}; parameter leaves in the learner state: {len(jax.tree.leaves(learner))}")
     ops = instructions(body)

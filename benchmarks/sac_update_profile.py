@@ -23,8 +23,10 @@ import time
 import guitar_jax  # noqa: F401  (its XLA:CPU flag, as in every other benchmark)
 import jax
 
-from guitar_jax.agents import replay as replay_lib
-from guitar_jax.agents import sac
+try:
+    from benchmarks.sac_update_hlo import ant_update
+except ImportError:  # run as a script
+    from sac_update_hlo import ant_update
 
 
 def kind_of(op: str) -> str:
@@ -52,11 +54,8 @@ def main():
     p.add_argument("--plain-adam", action="store_true", help="Adam instead of the paper's optimistic Adam")
     p.add_argument("--top", type=int, default=12, help="ops to list by time")
     args = p.parse_args()
-    cfg = sac.SACConfig(grad_steps=args.grad_steps, batch_size=256, scan_unroll=1, optimistic=not args.plain_adam)
-    learning = sac.make_learning(cfg, 27, 8, decay_steps=10**6)
-    learner = learning.init(jax.random.key(0))
-    buffer = replay_lib.init(100_000, 27, 8)
-    update = jax.jit(learning.update)
+    update, learner, buffer = ant_update(args.grad_steps, not args.plain_adam)
+    update = jax.jit(update)
     jax.block_until_ready(update(learner, buffer, None, jax.random.key(1)))
     walls = []
     for i in range(5):

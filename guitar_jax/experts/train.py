@@ -104,13 +104,13 @@ def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: f
         done = chunk
         log(f"[{name}] compiled + first {chunk} steps in {compile_s:.1f} s; {per_step} env steps per PPO step")
 
+    def totals_at(wall):  # this call's counters added to the earlier calls'
+        return {"calls": prior["calls"] + 1, "wall_clock_s": prior["wall_clock_s"] + wall,
+                "compile_s": prior["compile_s"] + compile_s}
+
     def save_state(state, wall):
-        totals = {"calls": prior["calls"] + 1, "wall_clock_s": prior["wall_clock_s"] + wall,
-                  "compile_s": prior["compile_s"] + compile_s}
-        if state_dir is not None:
-            resume.save(Path(state_dir), name, state, {"name": name, "fingerprint": env.fingerprint,
-                                                       "ppo": dataclasses.asdict(recipe.ppo), **totals})
-        return totals
+        resume.save(Path(state_dir), name, state, {"name": name, "fingerprint": env.fingerprint,
+                                                   "ppo": dataclasses.asdict(recipe.ppo), **totals_at(wall)})
 
     t_train = last_save = time.perf_counter()
     while done < n_steps:
@@ -128,7 +128,9 @@ def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: f
             last_save = time.perf_counter()
     wall = time.perf_counter() - t0
     params = agent.policy(state)
-    totals = save_state(state, wall)
+    totals = totals_at(wall)
+    if state_dir is not None:
+        save_state(state, wall)
 
     evaluate = make_evaluator(env, agent.network, recipe.eval_episodes)
     ev = jax.device_get(evaluate(params, jax.random.key(seed + 1)))
