@@ -51,6 +51,14 @@ class Config:
     # PPO batch that reset to the start distribution only, as many as give learner_trajectories
     # * H samples per update; no separate sequential episodes).
     learner_source: str = "episodes"
+    # Whether the task's terminations (a fall; a maze's success) end the learner's episodes, in the
+    # solver's envs and in the discriminator's learner episodes; false: a fixed horizon H (the
+    # paper's analysis; seals drops terminations for IRL). r = -f has a free offset, so a
+    # terminating learner is paid for dying while its rewards are negative (Ant, cpu preset: its
+    # episodes fell from 55 to 16 steps), but the fixed horizon learnt no better on Ant and worse
+    # on humanoid_long_thigh at 1M PPO steps (2026-12-18), so the default keeps the terminations,
+    # as the public code does. Evaluation always uses the task's terminations.
+    learner_terminations: bool = True
     eval_every: int = 50_000  # solver env steps between evaluations
     eval_episodes: int = 10  # episodes per evaluation
     rollin_states: int = 20_000  # reset-buffer size of BC roll-in states (reset_mode=bc_rollin)
@@ -274,7 +282,10 @@ def load_config(algo: str = "guitar", env: str = "humanoid_long_thigh", preset: 
 
 def config_from_dict(saved: dict, source: str = "config.json") -> Config:
     """The Config written by `Config.to_json` (a run folder's config.json), validated."""
-    return apply_overrides(Config(), _flatten(saved), source=source).validate()
+    flat = _flatten(saved)
+    # Runs saved before the key existed (2026-12-18) ended their learners' episodes on terminations.
+    flat.setdefault("learner_terminations", True)
+    return apply_overrides(Config(), flat, source=source).validate()
 
 
 def parse_sets(items: list[str]) -> dict[str, str]:

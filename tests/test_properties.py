@@ -180,7 +180,16 @@ overrides = st.fixed_dictionaries({}, optional={
     "ppo.learning_rate": st.floats(1e-8, 1.0),
     "ppo.normalize_observations": st.booleans(),
     "bc.steps": st.integers(1, 10**6),
+    "learner_terminations": st.booleans(),
 })
+
+
+def test_config_saved_before_learner_terminations_keeps_its_terminations():
+    """A run folder written before the key existed resumes as it ran, its learners' episodes
+    ending on terminations, whatever the default of the key becomes."""
+    saved = json.loads(apply_overrides(base_config(), {"learner_terminations": False}).to_json())
+    assert saved.pop("learner_terminations") is False
+    assert config_from_dict(saved).learner_terminations is True
 
 
 @FAST

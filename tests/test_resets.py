@@ -85,6 +85,37 @@ def test_transition_next_obs_is_pre_reset(env, buffer):
             assert not np.allclose(np.asarray(tr.next_obs)[done], np.asarray(s.obs)[done])
 
 
+def test_fixed_horizon_ignores_terminations():
+    """terminations=False (the IRL learner's fixed horizon, Config.learner_terminations=false): an ant reset
+    above its healthy height (in the air) runs on, undiscounted, until the time limit; with terminations it ends
+    at once with discount 0."""
+    ant = gj.make_env("ant")
+    H = ant.episode_length
+    qpos = np.tile(np.asarray(ant.task.init_qpos, np.float32), (2, 1))
+    qpos[:, 2] = 1.5  # torso above healthy_z[1] = 1.0: unhealthy for the two steps it falls
+    buf = ResetBuffer.create(ant, qpos, np.zeros((2, ant.nv)), t=np.array([H - 2, H - 2]))
+    ending, fixed = (TrainEnv(ant, 2, buf, alpha=1.0, terminations=flag) for flag in (True, False))
+
+    @jax.jit
+    def two_steps(key):
+        out = []
+        for venv in (ending, fixed):
+            s0 = venv.reset(key)
+            s1 = venv.step(s0, jnp.zeros((2, ant.action_size)))
+            s2 = venv.step(s1, jnp.zeros((2, ant.action_size)))
+            out.append((venv.transition(s0, None, s1), s1.done, venv.transition(s1, None, s2), s2.done))
+        return out
+
+    (tr1, done1, _, _), (fx1, fdone1, fx2, fdone2) = jax.device_get(two_steps(jax.random.key(0)))
+    np.testing.assert_array_equal(done1, 1.0)
+    np.testing.assert_array_equal(tr1.discount, 0.0)  # a true termination: no bootstrap
+    np.testing.assert_array_equal(fdone1, 0.0)
+    np.testing.assert_array_equal(fx1.discount, 1.0)
+    np.testing.assert_array_equal(fdone2, 1.0)  # t reached H: the time limit ends it ...
+    np.testing.assert_array_equal(fx2.truncation, 1.0)  # ... as a truncation
+    np.testing.assert_array_equal(fx2.discount, 1.0)
+
+
 def test_buffer_of_another_model_is_refused(env):
     ant = gj.make_env("ant")
     with pytest.raises(ModelMismatchError, match="nq=15, nv=14.*'pointmass' \\(nq=2, nv=2\\)"):

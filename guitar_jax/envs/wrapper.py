@@ -20,13 +20,17 @@ class TrainEnv:
     through `jax.vmap(env.reset_to)` under one `lax.cond`, so steps where no episode ends pay
     nothing for them.
 
+    `terminations=False` ignores the task's termination (a fall, a maze's success): episodes then
+    end only at the time limit, a fixed horizon (the IRL learner's with Config.learner_terminations
+    false).
+
     Extra `info` per env: `rng` (reset key), `truncation` (1.0 when the time limit ended it),
     `last_obs` (this step's next obs, before auto-reset), `episode_return` / `episode_length`
     (of the running episode; on a `done` step, those of the episode that just ended).
     """
 
     def __init__(self, env: MjxEnv, num_envs: int, resets: ResetBuffer | None = None, alpha: float = 0.0,
-                 episode_length: int | None = None, start_only: int = 0):
+                 episode_length: int | None = None, start_only: int = 0, terminations: bool = True):
         if num_envs <= 0:
             raise ValueError(f"num_envs must be > 0, got {num_envs}")
         if not 0 <= start_only <= num_envs:
@@ -42,6 +46,7 @@ class TrainEnv:
         self.resets = resets
         self.alpha = float(alpha)
         self.start_only = int(start_only)
+        self.terminations = bool(terminations)
         self.episode_length = int(episode_length or env.episode_length)
         # Envs reset per chunk when episodes end (see _auto_reset); B/16 fits typical end rates.
         self.reset_chunk = max(1, num_envs // 16)
@@ -88,7 +93,7 @@ class TrainEnv:
         """One step of every env. action: [B, act]."""
         info = state.info
         stepped = jax.vmap(self.env.step)(state.replace(info={k: info[k] for k in self._env_keys(info)}), action)
-        terminated = stepped.done
+        terminated = stepped.done if self.terminations else jnp.zeros_like(stepped.done)
         over_time = (stepped.info["t"] >= self.episode_length).astype(F32)
         done = jnp.maximum(terminated, over_time)
         truncation = over_time * (1.0 - terminated)

@@ -114,7 +114,8 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     calls = max(1, cfg.disc_every // per_call)
     horizon = env.episode_length
     tail = rollout_learner_envs(cfg, calls, horizon) if cfg.learner_source == "rollout" else 0
-    venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha, start_only=tail)
+    terminations = cfg.learner_terminations
+    venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha, start_only=tail, terminations=terminations)
     per_iteration = calls * per_call
     iterations = max(1, cfg.total_env_steps // per_iteration)
     dcfg = cfg.disc
@@ -128,7 +129,7 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     else:
         agent = ppo.make(dataclasses.replace(cfg.ppo, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder,
                          tail_envs=tail)
-    learner_env = TrainEnv(env, cfg.learner_trajectories)
+    learner_env = TrainEnv(env, cfg.learner_trajectories, terminations=terminations)
 
     def init(key: jax.Array) -> IRLState:
         k_solver, k_disc, k_state = jax.random.split(key, 3)
