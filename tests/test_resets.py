@@ -86,9 +86,9 @@ def test_transition_next_obs_is_pre_reset(env, buffer):
 
 
 def test_fixed_horizon_ignores_terminations():
-    """terminations=False (the IRL learner's fixed horizon, Config.learner_terminations=false): an ant reset
-    above its healthy height (in the air) runs on, undiscounted, until the time limit; with terminations it ends
-    at once with discount 0."""
+    """terminations=False (the IRL learner's fixed horizon, Config.learner_terminations=false):
+    an ant reset above its healthy height (in the air) runs on, undiscounted, until the time
+    limit; with terminations it ends at once with discount 0."""
     ant = gj.make_env("ant")
     H = ant.episode_length
     qpos = np.tile(np.asarray(ant.task.init_qpos, np.float32), (2, 1))
