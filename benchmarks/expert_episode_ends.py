@@ -7,7 +7,7 @@ prints, for every episode that terminates, the step and the torso height there: 
 range's low end is a fall, above its high end a jump (Brax's Ant ends at z outside (0.2, 1.0)).
 2026-12-18, 2-core AMD EPYC, `ant`, 32 episodes (log: benchmarks/results/expert_episode_ends-ant-*):
 21 ran the full 1000 steps; of the 11 others, 9 ended by a jump (z 1.00-1.04; two at steps 4 and 6)
-and 2 by a fall (z 0.15, 0.18). With --sample: 14 full, 8 jumps, 10 falls.
+and 2 by a fall (z 0.15, 0.18). With --sample: 14 full, 9 jumps, 9 falls.
 """
 
 import argparse
