@@ -45,8 +45,8 @@ RECIPES: dict[str, Recipe] = {
     "pointmass": Recipe("pointmass", 2_000_000, 64, _POINTMASS_PPO),
     # Experts on the default bodies, and the realizable policies pi* on the modified bodies.
     # Budgets: the shipped policies (2026-12-14, H200) had 62M (ant) and 75-82M (humanoid) steps,
-    # still improving, and a third of their episodes end in a fall before step 1000; 150M is
-    # ~175 s (ant, 860k steps/s) and ~425 s (humanoid, 355k steps/s) on an H200.
+    # still improving, and a third of their episodes end before step 1000 (ant: mostly by bouncing
+    # above z = 1); 150M is ~175 s (ant, 860k steps/s) and ~425 s (humanoid, 355k steps/s) on an H200.
     "ant": Recipe("ant", 150_000_000, 4096, _ANT_PPO),
     "ant_long_legs": Recipe("ant_long_legs", 150_000_000, 4096, _ANT_PPO),
     "humanoid": Recipe("humanoid", 150_000_000, 2048, _HUMANOID_PPO),
