@@ -35,8 +35,7 @@ import numpy as np
 
 from guitar_jax.data import load_named_policy
 from guitar_jax.envs import make_env
-from guitar_jax.envs.build import _find
-from guitar_jax.experts.shaping import distance_table
+from guitar_jax.experts.shaping import cell_index, make_maze_shaping
 
 # One quarter turn of the body frame: primed joint i = sign[i] * joint[src[i]] (qpos order hip_1,
 # ankle_1, ..., hip_4, ankle_4), and real actuator i = sign[i] * primed action[src[i]] (actuator
@@ -128,14 +127,11 @@ def main(argv=None) -> int:
         print(f"quarter-turn relabelling vs native MuJoCo steps: max abs difference {check_symmetry():.1e}")
         return 0
     env, expert = make_env(args.env), load_named_policy("ant")
-    maze = env.spec.maze
-    target = jnp.asarray(distance_table(maze)[0])
-    start, size, n = _find(maze, "R"), maze.scaling, args.episodes
+    _, table, info = make_maze_shaping(env.spec.maze, scale=1.0, gamma=1.0)  # only its waypoint table is used
+    n = args.episodes
 
     def cell_target(xy):
-        i = jnp.clip(jnp.round(xy[1] / size).astype(jnp.int32) + start[0], 0, target.shape[0] - 1)
-        j = jnp.clip(jnp.round(xy[0] / size).astype(jnp.int32) + start[1], 0, target.shape[1] - 1)
-        return target[i, j]
+        return table["target"][cell_index(info, table, xy)]
 
     def act(obs, k_prev, key):
         qpos, qvel = obs[:15], obs[15:29]

@@ -173,13 +173,19 @@ def make_maze_shaping(maze: MazeSpec, scale: float, gamma: float):
     return reward_fn, params, info
 
 
+def cell_index(info: MazeShaping, params: dict, xy: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(row, col) of the map cell holding each position xy [..., 2] (metres), clipped to the map."""
+    rows, cols = params["offset"].shape
+    i = jnp.clip(jnp.round(xy[..., 1] / info.scaling).astype(jnp.int32) + info.start_cell[0], 0, rows - 1)
+    j = jnp.clip(jnp.round(xy[..., 0] / info.scaling).astype(jnp.int32) + info.start_cell[1], 0, cols - 1)
+    return i, j
+
+
 def geodesic_distance(info: MazeShaping, params: dict, xy: jax.Array) -> jax.Array:
     """Distance d (metres) to the goal through the maze: xy [N, 2] -> [N]."""
     chex.assert_rank(xy, 2)
     chex.assert_axis_dimension(xy, 1, 2)
-    rows, cols = params["offset"].shape
-    i = jnp.clip(jnp.round(xy[:, 1] / info.scaling).astype(jnp.int32) + info.start_cell[0], 0, rows - 1)
-    j = jnp.clip(jnp.round(xy[:, 0] / info.scaling).astype(jnp.int32) + info.start_cell[1], 0, cols - 1)
+    i, j = cell_index(info, params, xy)
     return jnp.linalg.norm(xy - params["target"][i, j], axis=-1) + params["offset"][i, j]
 
 
