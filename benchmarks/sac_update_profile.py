@@ -34,7 +34,7 @@ def kind_of(op: str) -> str:
     base = re.sub(r"\.\d+$", "", op)
     if base.startswith("dot"):
         return "dot"
-    if base.endswith("fusion") or "fusion" in base:
+    if "fusion" in base:
         return "fusion"
     return base
 
