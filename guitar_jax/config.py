@@ -59,6 +59,12 @@ class Config:
     # on humanoid_long_thigh at 1M PPO steps (2026-12-18), so the default keeps the terminations,
     # as the public code does. Evaluation always uses the task's terminations.
     learner_terminations: bool = True
+    # The offset of the learner's reward, which the discriminator's loss leaves free: "none" (r = -f,
+    # the paper's) or "learner_max" (r = c - f, c = the new f's highest cost on the learner samples of
+    # its update, so every learner sample earns >= 0 and a fall, earning 0 from then on, never pays:
+    # a termination counts as the worst state the learner was seen in). Only terminations feel the
+    # offset; a maze's success is one, so the mazes keep "none".
+    reward_shift: str = "none"
     eval_every: int = 50_000  # solver env steps between evaluations
     eval_episodes: int = 10  # episodes per evaluation
     rollin_states: int = 20_000  # reset-buffer size of BC roll-in states (reset_mode=bc_rollin)
@@ -78,6 +84,7 @@ class Config:
         _one_of("reset", self.reset, RESETS)
         _one_of("reset_mode", self.reset_mode, ("state", "bc_rollin"))
         _one_of("learner_source", self.learner_source, ("episodes", "rollout"))
+        _one_of("reward_shift", self.reward_shift, ("none", "learner_max"))
         if self.learner_source == "rollout" and self.solver != "ppo":
             raise ConfigError("learner_source 'rollout' needs solver 'ppo' (SAC's calls are too short to carry "
                               "learner episodes); set learner_source=episodes or solver=ppo")

@@ -172,3 +172,28 @@ def test_ppo_learner_samples_can_ride_in_the_rollout(pointmass_data):
     assert np.all(np.isfinite(np.asarray(metrics["disc/loss"])))
     with pytest.raises(ConfigError, match="learner_source 'rollout' needs solver 'ppo'"):
         small_config(learner_source="rollout", solver="sac")
+
+
+def test_reward_shift_pays_every_learner_sample_at_least_zero(pointmass_data):
+    """reward_shift="learner_max": after an iteration the solver's reward params are (f, c) with
+    c = max f over that iteration's learner samples (re-drawn here from the same key), so
+    r = c - f >= 0 on every one of them, and the reward function is exactly c - f."""
+    from guitar_jax.irl import discriminator as disc_lib
+
+    expert, offline = pointmass_data
+    env = gj.make_env("pointmass")
+    cfg = small_config(reward_shift="learner_max", steps=10_240)
+    algo = gj.irl.make(cfg, env, expert, gj.resets.from_dataset(offline, env))
+    state = algo.init(jax.random.key(0))
+    new, metrics = jax.jit(algo.step)(state)
+    params, shift = new.solver.reward_params
+    k_learner = jax.random.split(state.key, 5)[1]
+    learner = algo.learner_rollout(algo.policy(new), k_learner)
+    costs = disc_lib.cost(cfg.disc, new.disc.params, learner)
+    np.testing.assert_allclose(float(shift), float(jnp.max(costs)), rtol=1e-6)
+    np.testing.assert_allclose(float(metrics["disc/reward_shift"]), float(shift), rtol=1e-6)
+    r = disc_lib.shifted_reward(cfg.disc, (params, shift), learner.obs, learner.action, learner.obs)
+    np.testing.assert_allclose(np.asarray(r), float(shift) - np.asarray(costs), rtol=1e-5, atol=1e-6)
+    assert float(jnp.min(r)) >= 0.0
+    with pytest.raises(ConfigError, match="reward_shift 'max' is unknown; valid values: none, learner_max"):
+        small_config(reward_shift="max")

@@ -293,6 +293,12 @@ def update(
     return DiscState(params=params, opt_state=opt_state, step=state.step + 1), metrics
 
 
+def cost(cfg: DiscriminatorConfig, params: Any, batch: Any) -> jax.Array:
+    """f(s, a) of a batch (obs [N, obs], action [N, act]) -> [N]."""
+    obs, action = _obs_action(batch)
+    return apply(cfg, params, features(cfg, obs, action))
+
+
 def reward(cfg: DiscriminatorConfig, params: Any, obs: jax.Array, action: jax.Array, next_obs: jax.Array) -> jax.Array:
     """r = -f(s, a): obs [N, obs], action [N, act] -> [N]; next_obs is unused.
 
@@ -301,6 +307,13 @@ def reward(cfg: DiscriminatorConfig, params: Any, obs: jax.Array, action: jax.Ar
     """
     del next_obs
     return -apply(cfg, params, features(cfg, obs, action))
+
+
+def shifted_reward(cfg: DiscriminatorConfig, params_and_shift: tuple, obs: jax.Array, action: jax.Array,
+                   next_obs: jax.Array) -> jax.Array:
+    """r = shift - f(s, a), reward_params = (params, shift []); the loop's Config.reward_shift."""
+    params, shift = params_and_shift
+    return shift + reward(cfg, params, obs, action, next_obs)
 
 
 def sample_batch(key: jax.Array, batch: Any, n: int) -> Batch:

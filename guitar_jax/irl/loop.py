@@ -37,7 +37,8 @@ from guitar_jax.resets import ResetBuffer
 
 @flax.struct.dataclass
 class IRLState:
-    """solver: the SAC/PPO state (its reward_params are f's params); disc: DiscState;
+    """solver: the SAC/PPO state (its reward_params are f's params, or (params, shift) with
+    Config.reward_shift="learner_max"); disc: DiscState;
     key: PRNG key; iteration: [] int32 outer iterations done."""
 
     solver: Any
@@ -119,11 +120,15 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     per_iteration = calls * per_call
     iterations = max(1, cfg.total_env_steps // per_iteration)
     dcfg = cfg.disc
-    reward_fn = functools.partial(disc_lib.reward, dcfg)
+    shifted = cfg.reward_shift == "learner_max"
+    reward_fn = functools.partial(disc_lib.shifted_reward if shifted else disc_lib.reward, dcfg)
     disc_template = jax.eval_shape(lambda k: disc_lib.init(dcfg, env.observation_size, env.action_size, k),
                                    jax.random.key(0))
     # Placeholder params with the right structure; init replaces them with the real f.
     placeholder = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), disc_template.params)
+    # reward_params: f's params, or (params, shift) with cfg.reward_shift (see Config.reward_shift).
+    reward_params = (lambda params, shift: (params, shift)) if shifted else (lambda params, shift: params)
+    placeholder = reward_params(placeholder, jnp.zeros((), jnp.float32))
     if cfg.solver == "sac":
         agent = sac.make(dataclasses.replace(cfg.sac, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder)
     else:
@@ -134,7 +139,7 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     def init(key: jax.Array) -> IRLState:
         k_solver, k_disc, k_state = jax.random.split(key, 3)
         d = disc_lib.init(dcfg, env.observation_size, env.action_size, k_disc)
-        solver = agent.init(k_solver).replace(reward_params=d.params)
+        solver = agent.init(k_solver).replace(reward_params=reward_params(d.params, jnp.zeros((), jnp.float32)))
         return IRLState(solver=solver, disc=d, key=k_state, iteration=jnp.zeros((), jnp.int32))
 
     # gSDE (SAC's paper preset): the learner behaves as the SAC collector does, one noise matrix
@@ -166,8 +171,7 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
 
     def step(state: IRLState) -> tuple[IRLState, dict]:
         key, k_learner, k_expert, k_sample, k_disc = jax.random.split(state.key, 5)
-        solver = state.solver.replace(reward_params=state.disc.params)
-        solver, solver_metrics = jax.lax.scan(lambda s, _: agent.step(s), solver, None, length=calls)
+        solver, solver_metrics = jax.lax.scan(lambda s, _: agent.step(s), state.solver, None, length=calls)
         if tail:  # [calls, samples, ...] of the start-only envs
             obs, action = solver_metrics.pop("tail/obs"), solver_metrics.pop("tail/action")
             learner = disc_lib.Batch(obs=obs.reshape((-1, obs.shape[-1])), action=action.reshape((-1, action.shape[-1])))
@@ -180,7 +184,11 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         metrics.update(disc_metrics)
         metrics["train/env_steps"] = solver.env_steps
         metrics["train/iteration"] = state.iteration + 1
-        new = state.replace(solver=solver.replace(reward_params=d.params), disc=d, key=key,
+        # The new f's highest cost on this iteration's learner samples: r = shift - f >= 0 on all of them.
+        shift = jnp.max(disc_lib.cost(dcfg, d.params, learner)) if shifted else jnp.zeros((), jnp.float32)
+        if shifted:
+            metrics["disc/reward_shift"] = shift
+        new = state.replace(solver=solver.replace(reward_params=reward_params(d.params, shift)), disc=d, key=key,
                             iteration=state.iteration + 1)
         return new, metrics
 
