@@ -63,7 +63,9 @@ class Config:
     # the paper's) or "learner_max" (r = c - f, c = the new f's highest cost on the learner samples of
     # its update, so every learner sample earns >= 0 and a fall, earning 0 from then on, never pays:
     # a termination counts as the worst state the learner was seen in). Only terminations feel the
-    # offset; a maze's success is one, so the mazes keep "none".
+    # offset. configs/envs.toml turns it on for the locomotion settings (ant_long_legs, cpu preset:
+    # GUITAR 2.2 -> 326, MM 7.3 -> 669, 2026-12-18); a maze's success is a termination, so the mazes
+    # keep "none", as does a run folder saved before the key existed.
     reward_shift: str = "none"
     eval_every: int = 50_000  # solver env steps between evaluations
     eval_episodes: int = 10  # episodes per evaluation

@@ -181,6 +181,7 @@ overrides = st.fixed_dictionaries({}, optional={
     "ppo.normalize_observations": st.booleans(),
     "bc.steps": st.integers(1, 10**6),
     "learner_terminations": st.booleans(),
+    "reward_shift": st.sampled_from(["none", "learner_max"]),
 })
 
 
@@ -190,6 +191,18 @@ def test_config_saved_before_learner_terminations_keeps_its_terminations():
     saved = json.loads(apply_overrides(base_config(), {"learner_terminations": False}).to_json())
     assert saved.pop("learner_terminations") is False
     assert config_from_dict(saved).learner_terminations is True
+
+
+def test_locomotion_settings_shift_the_reward_and_mazes_do_not():
+    """configs/envs.toml: a fall must not pay (reward_shift learner_max) on the locomotion settings;
+    a maze's termination is its success, so the mazes keep r = -f; so does an old run folder."""
+    for env in ("ant_long_legs", "humanoid_long_thigh", "ant", "humanoid"):
+        assert load_config("guitar", env, "cpu").reward_shift == "learner_max", env
+    for env in ("antmaze_block", "antmaze_time", "pointmass"):
+        assert load_config("guitar", env, "cpu").reward_shift == "none", env
+    saved = json.loads(load_config("guitar", "ant_long_legs", "cpu").to_json())
+    saved.pop("reward_shift")
+    assert config_from_dict(saved).reward_shift == "none"
 
 
 @FAST
@@ -213,6 +226,8 @@ def _as_text(v) -> str:
         return "true" if v else "false"
     if isinstance(v, tuple):
         return json.dumps(list(v))
+    if isinstance(v, str):  # a word, as a shell passes it
+        return v
     return repr(v)
 
 
