@@ -8,7 +8,8 @@
 
 One outer iteration (`step`):
   1. `solver_calls` calls of the solver's step (SAC or PPO, `cfg.solver`), `cfg.disc_every` env
-     steps in all, on reward r = -f(s, a) with resets drawn from `resets` with probability alpha;
+     steps in all, on reward r = -f(s, a) (c - f with Config.reward_shift="learner_max", c fixed
+     at the last update) with resets drawn from `resets` with probability alpha;
   2. `cfg.learner_trajectories` learner episodes from the start distribution (the solver's
      behaviour policy: stochastic, with gSDE's noise held as the SAC collector holds it), or with
      `cfg.learner_source = "rollout"` (PPO) the transitions of the PPO batch's last L envs, which
@@ -16,7 +17,8 @@ One outer iteration (`step`):
      learner_trajectories * H samples of the same occupancy measure from the policies of this
      iteration's calls, collected by the batched env steps the PPO rollout takes anyway (the
      separate episodes take H sequential steps of a tiny batch: 1.67 s an iteration on an H100);
-  3. one discriminator update against expert (s, a), lr decaying over the outer iterations.
+  3. one discriminator update against expert (s, a), lr decaying over the outer iterations
+     (and, with the shift, c = the new f's highest cost on this iteration's learner samples).
 MM, FILTER and GUITAR differ only in `resets` (start states, expert states, offline states).
 """
 
