@@ -173,7 +173,10 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
 
     def step(state: IRLState) -> tuple[IRLState, dict]:
         key, k_learner, k_expert, k_sample, k_disc = jax.random.split(state.key, 5)
-        solver, solver_metrics = jax.lax.scan(lambda s, _: agent.step(s), state.solver, None, length=calls)
+        # f is state.disc's (a caller may have swapped it in); the shift stays the last update's.
+        shift = state.solver.reward_params[1] if shifted else None
+        solver = state.solver.replace(reward_params=reward_params(state.disc.params, shift))
+        solver, solver_metrics = jax.lax.scan(lambda s, _: agent.step(s), solver, None, length=calls)
         if tail:  # [calls, samples, ...] of the start-only envs
             obs, action = solver_metrics.pop("tail/obs"), solver_metrics.pop("tail/action")
             learner = disc_lib.Batch(obs=obs.reshape((-1, obs.shape[-1])), action=action.reshape((-1, action.shape[-1])))
