@@ -189,9 +189,9 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         metrics.update(disc_metrics)
         metrics["train/env_steps"] = solver.env_steps
         metrics["train/iteration"] = state.iteration + 1
-        # The new f's highest cost on this iteration's learner samples: r = shift - f >= 0 on all of them.
-        shift = jnp.max(disc_lib.cost(dcfg, d.params, learner)) if shifted else jnp.zeros((), jnp.float32)
-        if shifted:
+        shift = None
+        if shifted:  # the new f's highest cost on this iteration's learner samples: r = shift - f >= 0 on all of them
+            shift = jnp.max(disc_lib.cost(dcfg, d.params, learner))
             metrics["disc/reward_shift"] = shift
         new = state.replace(solver=solver.replace(reward_params=reward_params(d.params, shift)), disc=d, key=key,
                             iteration=state.iteration + 1)
