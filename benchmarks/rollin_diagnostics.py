@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from guitar_jax.config import load_config, parse_sets
+from guitar_jax.irl import discriminator as disc_lib
 
 
 def upright(qpos: np.ndarray) -> np.ndarray:
@@ -48,6 +49,13 @@ def main(argv=None) -> None:
     from guitar_jax.run import _enable_compile_cache, _program
 
     _enable_compile_cache()
+    import guitar_jax as gj
+
+    task = gj.make_env(args.env).task
+    low, high = getattr(task, "healthy_z", (None, None))
+    if low is None:
+        p.error(f"env '{args.env}' has no torso with a healthy z range (this script reads the torso's height "
+                "and orientation from qpos[2:7]); use ant, humanoid or one of their variants")
     cfg = load_config(args.algo, args.env, "cpu", overrides={**parse_sets(args.set), "seeds": "1", "seed": str(args.seed)})
     print(f"# {args.algo} on {args.env}, cpu preset, seed {args.seed}, reset={cfg.reset}, alpha={cfg.alpha}, "
           f"reward_shift={cfg.reward_shift}; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
@@ -72,8 +80,6 @@ def main(argv=None) -> None:
         probe = jax.vmap(env.reset_to)(buf.qpos[idx], buf.qvel[idx], buf.t[idx],
                                        jax.random.split(jax.random.key(2), n_probe), buf.goal[idx])
         probe_obs = probe.obs
-    from guitar_jax.irl import discriminator as disc_lib
-
     @jax.jit
     def probe_costs(states, key):
         s = jax.tree.map(lambda x: x[0], states)  # one seed
@@ -131,7 +137,7 @@ def main(argv=None) -> None:
         length, z_end, up_end = (np.asarray(x) for x in episode_ends(states, jax.random.key(300 + i)))
         ended = ~np.isnan(z_end)
         line += (f" | {n_ends} det. episodes: median length {np.median(length):.0f}, ended {ended.sum()}"
-                 f" (z >= 1: {np.sum(z_end[ended] >= 1.0)}, z <= 0.2: {np.sum(z_end[ended] <= 0.2)},"
+                 f" (z >= {high:g}: {np.sum(z_end[ended] >= high)}, z <= {low:g}: {np.sum(z_end[ended] <= low)},"
                  f" upside down: {np.sum(up_end[ended] < 0)})")
         print(line, flush=True)
 
