@@ -13,10 +13,30 @@ and 2 by a fall (z 0.15, 0.18). With --sample: 14 full, 9 jumps, 9 falls.
 import argparse
 
 import jax
-import numpy as np
+import jax.numpy as jnp
 
 from guitar_jax.data import load_named_policy
 from guitar_jax.envs import make_env
+
+
+def first_ends(env, act, reset_keys: jax.Array, step_keys: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Episodes from `env.reset(reset_keys[i])`, `len(step_keys)` steps of `act(obs, key) -> action`.
+
+    Returns (first [n] int: the step index of each episode's first termination, -1 where it ran the
+    whole horizon; qpos [n, nq] at that step, the last step's for -1). The caller picks the keys,
+    so each script keeps its own random streams.
+    """
+    state = jax.vmap(env.reset)(reset_keys)
+
+    def body(state, k):
+        state = jax.vmap(env.step)(state, act(state.obs, k))
+        return state, (state.pipeline_state.qpos, state.done)
+
+    qpos, done = jax.lax.scan(body, state, step_keys)[1]  # [H, n, nq], [H, n]
+    ended = done.any(axis=0)
+    first = jnp.where(ended, jnp.argmax(done > 0, axis=0), -1)
+    at = jnp.where(ended, first, done.shape[0] - 1)
+    return first, qpos[at, jnp.arange(done.shape[1])]
 
 
 def main(argv=None) -> int:
@@ -28,28 +48,22 @@ def main(argv=None) -> int:
     policy = load_named_policy(args.name)
     env, n = make_env(policy.meta.get("env", args.name)), args.episodes
 
+    def act(obs, k):
+        if args.sample:
+            return policy.network.sample(policy.params, obs, k)[0]
+        return policy.network.mode(policy.params, obs)
+
     @jax.jit
     def run(key):
         k_reset, k_run = jax.random.split(key)
-        state = jax.vmap(env.reset)(jax.random.split(k_reset, n))
+        return first_ends(env, act, jax.random.split(k_reset, n), jax.random.split(k_run, env.episode_length))
 
-        def body(state, k):
-            if args.sample:
-                action = policy.network.sample(policy.params, state.obs, k)[0]
-            else:
-                action = policy.network.mode(policy.params, state.obs)
-            state = jax.vmap(env.step)(state, action)
-            return state, (state.pipeline_state.qpos[:, 2], state.done)
-
-        return jax.lax.scan(body, state, jax.random.split(k_run, env.episode_length))[1]
-
-    z, done = jax.device_get(run(jax.random.key(0)))
-    ended = [e for e in range(n) if done[:, e].any()]
+    first, qpos = jax.device_get(run(jax.random.key(0)))
+    ended = [e for e in range(n) if first[e] >= 0]
     print(f"{args.name}: {n - len(ended)} of {n} episodes ran the full {env.episode_length} steps "
           f"({'sampled' if args.sample else 'deterministic'} actions)")
     for e in ended:
-        t = int(np.argmax(done[:, e]))
-        print(f"  episode {e}: ended at step {t} with torso z {z[t, e]:.2f}")
+        print(f"  episode {e}: ended at step {int(first[e])} with torso z {qpos[e, 2]:.2f}")
     return 0
 
 

@@ -1,10 +1,12 @@
-"""Why do BC roll-in resets hurt GUITAR / FILTER on the finite-data `ant` setting?
+"""What the BC roll-in reset buffer holds, and how the learner's episodes end along a run.
 
 Prints (1) what the reset buffer holds next to the expert data and the start states (episode
 step t, torso height, how upright the torso is, speed), and (2) along one training run of the
 main job's program: the learner's evaluation from start states (return, length, forward
-distance) and the discriminator's cost f on expert pairs, on the learner's own samples, and on
-the buffer's states (with the learner's actions), with the shifted reward r = c - f there.
+distance), the discriminator's cost f on expert pairs, on the learner's own samples, and on
+the buffer's states (with the learner's actions), the shifted reward r = c - f there, and where
+16 deterministic episodes from start states end (above or below the healthy z range, upside down).
+Written for the finite-data `ant` setting (2026-12-18: README, "At this CPU budget ...").
 
     python benchmarks/rollin_diagnostics.py --env ant --algo guitar [--set alpha=...]
 """
@@ -20,8 +22,13 @@ import numpy as np
 from guitar_jax.config import load_config, parse_sets
 from guitar_jax.irl import discriminator as disc_lib
 
+try:
+    from benchmarks.expert_episode_ends import first_ends
+except ImportError:  # run as a script
+    from expert_episode_ends import first_ends
 
-def upright(qpos: np.ndarray) -> np.ndarray:
+
+def upright(qpos):
     """World-z component of the torso's z axis (1 upright, -1 upside down); qpos[3:7] = (w, x, y, z)."""
     x, y = qpos[:, 4], qpos[:, 5]
     return 1.0 - 2.0 * (x * x + y * y)
@@ -80,6 +87,7 @@ def main(argv=None) -> None:
         probe = jax.vmap(env.reset_to)(buf.qpos[idx], buf.qvel[idx], buf.t[idx],
                                        jax.random.split(jax.random.key(2), n_probe), buf.goal[idx])
         probe_obs = probe.obs
+
     @jax.jit
     def probe_costs(states, key):
         s = jax.tree.map(lambda x: x[0], states)  # one seed
@@ -98,23 +106,9 @@ def main(argv=None) -> None:
 
     @jax.jit
     def episode_ends(states, key):
-        """Deterministic episodes from start states: length, torso z and uprightness where each ended."""
-        policy = algo.policy(jax.tree.map(lambda x: x[0], states))
-        s0 = jax.vmap(env.reset)(jax.random.split(key, n_ends))
-
-        def body(carry, _):
-            s, alive, length, z_end, up_end = carry
-            s = jax.vmap(env.step)(s, algo.network.mode(policy, s.obs))
-            q = s.pipeline_state.qpos
-            ends = alive * s.done
-            z_end = jnp.where(ends > 0, q[:, 2], z_end)
-            up_end = jnp.where(ends > 0, 1.0 - 2.0 * (q[:, 4] ** 2 + q[:, 5] ** 2), up_end)
-            return (s, alive * (1.0 - s.done), length + alive, z_end, up_end), None
-
-        nan = jnp.full(n_ends, jnp.nan)
-        carry = (s0, jnp.ones(n_ends), jnp.zeros(n_ends), nan, nan)
-        (_, _, length, z_end, up_end), _ = jax.lax.scan(body, carry, None, length=env.episode_length)
-        return length, z_end, up_end
+        policy = algo.policy(jax.tree.map(lambda x: x[0], states))  # one seed
+        act = lambda obs, k: algo.network.mode(policy, obs)
+        return first_ends(env, act, jax.random.split(key, n_ends), jax.random.split(key, env.episode_length))
 
     states = init(jax.random.split(jax.random.key(args.seed), 1))
     print("# env_steps | eval: return, length, x distance (4 episodes, start states) | train ep len | "
@@ -134,11 +128,13 @@ def main(argv=None) -> None:
             line += f"{pc['f_buffer'].mean():7.3f} | {float(pc['shift']):7.3f} | {r.mean():7.3f} {np.mean(r < 0):6.1%}"
         else:
             line += f"      - | {float(pc['shift']):7.3f} |"
-        length, z_end, up_end = (np.asarray(x) for x in episode_ends(states, jax.random.key(300 + i)))
-        ended = ~np.isnan(z_end)
+        first, q_end = (np.asarray(x) for x in episode_ends(states, jax.random.key(300 + i)))
+        ended = first >= 0
+        length = np.where(ended, first + 1, env.episode_length)
+        z_end, up_end = q_end[ended, 2], upright(q_end[ended])
         line += (f" | {n_ends} det. episodes: median length {np.median(length):.0f}, ended {ended.sum()}"
-                 f" (z >= {high:g}: {np.sum(z_end[ended] >= high)}, z <= {low:g}: {np.sum(z_end[ended] <= low)},"
-                 f" upside down: {np.sum(up_end[ended] < 0)})")
+                 f" (z >= {high:g}: {np.sum(z_end >= high)}, z <= {low:g}: {np.sum(z_end <= low)},"
+                 f" upside down: {np.sum(up_end < 0)})")
         print(line, flush=True)
 
 
