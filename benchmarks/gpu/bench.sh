@@ -13,7 +13,8 @@
 #   ttt:          wall-clock of GUITAR (PPO, 4096 envs) to 90% of pi* on ant_long_legs (needs the
 #                 shipped ant and ant_long_legs policies); ${TTT_STEPS} env steps (default 300M, more than
 #                 the time budget allows at ~0.9M/s, so the budget ends the run, not the step count);
-#                 ${TTT_SETS}: more run arguments, e.g. "--set reward_shift=learner_max"
+#                 ${TTT_SETS}: more run arguments, e.g. "--set reward_shift=learner_max"; its run folder
+#                 comes back under $OUT/runs (curves, summary, checkpoint)
 #   paper:        the main job with the paper's hyperparameters (`--preset paper`, SAC, 5 seeds) on
 #                 humanoid_long_thigh, $PAPER_STEPS env steps per seed (default the preset's 1M),
 #                 stopped by --time-budget (limit - 60 s) with a checkpoint if not done; its run
@@ -45,7 +46,7 @@ case $what in
   ttt) cmd=(python3 -u benchmarks/time_to_target.py --frac 0.9 -- --env ant_long_legs --algo guitar --preset paper
             --set solver=ppo --set num_envs=4096 --set disc_every=1000000 --set eval_every=5000000
             --set learner_source="${LEARNER:-rollout}" ${TTT_SETS:-}
-            --steps "${TTT_STEPS:-300000000}" --seeds 1 --time-budget $((limit - 60)) --out /tmp/runs) ;;
+            --steps "${TTT_STEPS:-300000000}" --seeds 1 --time-budget $((limit - 60)) --out "$OUT/runs") ;;
   paper) cmd=(python3 -u -m guitar_jax.run --env humanoid_long_thigh --preset paper --steps "${PAPER_STEPS:-1000000}"
               --time-budget $((limit - 60))
               --out "$OUT/runs") ;;
