@@ -11,10 +11,11 @@
 #                 ${PPO_STEPS:-20M} env steps, ${SEEDS:-2} seeds, seeds outermost, ${VARIANTS} (default: all but relu, the old
 #                 default, whose H100 curve vs_brax_ppo-gpu-h100-2026-12-15-20M.log has; ours is swish now)
 #   ttt:          wall-clock of GUITAR (PPO, 4096 envs) to 90% of pi* on ant_long_legs (needs the
-#                 shipped ant and ant_long_legs policies); ${TTT_STEPS} env steps (default 300M, more than
-#                 the time budget allows at ~0.9M/s, so the budget ends the run, not the step count);
-#                 ${TTT_SETS}: more run arguments, e.g. "--set reward_shift=learner_max"; its run folder
-#                 comes back under $OUT/runs (curves, summary, checkpoint)
+#                 shipped ant and ant_long_legs policies); ${TTT_STEPS} env steps (default 300M: ~190 s of
+#                 training at the rollout source's 1.6M env steps/s on an H100, 2026-12-15, plus compile,
+#                 references and 60 evaluations; the time budget ends the run if that is more);
+#                 ${TTT_SETS}: more run arguments, e.g. "--set reward_shift=none" (the paper's r = -f);
+#                 its run folder comes back under $OUT/runs (curves, summary, checkpoint)
 #   paper:        the main job with the paper's hyperparameters (`--preset paper`, SAC, 5 seeds) on
 #                 humanoid_long_thigh, $PAPER_STEPS env steps per seed (default the preset's 1M),
 #                 stopped by --time-budget (limit - 60 s) with a checkpoint if not done; its run
