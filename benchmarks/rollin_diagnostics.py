@@ -107,7 +107,7 @@ def main(argv=None) -> None:
     @jax.jit
     def episode_ends(states, key):
         policy = algo.policy(jax.tree.map(lambda x: x[0], states))  # one seed
-        act = lambda obs, k: algo.network.mode(policy, obs)
+        act = lambda obs, k: algo.network.mode(policy, obs)  # deterministic: the step keys go unused
         return first_ends(env, act, jax.random.split(key, n_ends), jax.random.split(key, env.episode_length))
 
     states = init(jax.random.split(jax.random.key(args.seed), 1))
