@@ -10,6 +10,7 @@ reaches `random + frac * (pi* - random)` (`--normalised`, the default) or `frac 
 
     python benchmarks/time_to_target.py [--frac 0.9] -- --env ant_long_legs --algo guitar --preset paper \
         --set solver=ppo --set num_envs=4096 --steps 50000000 --out runs/ttt
+    python benchmarks/time_to_target.py -- --resume runs/ttt/<run folder> --time-budget 480  # goes on
 
 Writes benchmarks/results/time_to_target-<machine>-<date>.json (the run's summary, the target,
 the curve and the crossing).
@@ -61,10 +62,13 @@ def main(argv=None) -> int:
     before = set(out.glob("*")) if out.exists() else set()
     code = run_lib.main(run_args + ["--no-progress"])
     made = sorted(set(out.glob("*")) - before, key=lambda d: d.stat().st_mtime)
-    if code != 0 or not made:
+    if "--resume" in run_args:  # a run stopped by its --time-budget, continued: its clock goes on
+        run_dir = Path(run_args[run_args.index("--resume") + 1])
+    else:
+        run_dir = made[-1] if made else None
+    if code != 0 or run_dir is None:
         print(f"error: the run failed (exit {code}); nothing to measure", file=sys.stderr)
         return code or 1
-    run_dir = made[-1]
     references = json.loads((run_dir / "references.json").read_text())
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines() if line.strip()]
     summary = json.loads((run_dir / "summary.json").read_text())

@@ -163,7 +163,9 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
 
     time_budget: seconds of wall-clock for this call. After each evaluation, if running the next
     evaluation period (timed as the last one) would pass it, the run saves a checkpoint and stops
-    (summary: finished false, stopped_by "time_budget"); `--resume` continues it bit for bit.
+    (summary: finished false, stopped_by "time_budget"); `--resume` continues it bit for bit, and
+    its wall-clock figures (metrics' time/wall_s, the summary's wall_clock_s and references_s) go on
+    counting from the earlier calls' (setup of each call included).
     """
     from guitar_jax.experiment import reference_returns
     from guitar_jax.plots import learning_curve
@@ -183,6 +185,7 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
         references = reference_returns(exp, k_ref, with_bc=cfg.algo not in ("bc", "bc_mix"))
         ref_path.write_text(json.dumps(references, indent=2))
     references_s = time.time() - t_ref
+    wall_before = 0.0  # a resumed run's wall-clock up to its last saved evaluation
 
     stopped_by = "steps"
     if cfg.algo in ("bc", "bc_mix"):
@@ -202,6 +205,11 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
             lines = (run_dir / "metrics.jsonl").read_text().splitlines()
             evals = [json.loads(line) for line in lines[:done_evals]]
             (run_dir / "metrics.jsonl").write_text("".join(line + "\n" for line in lines[:done_evals]))
+            # A resumed run's times count all its calls: time/wall_s goes on from the last saved row,
+            # and the references' time from the stopped call's summary (a killed call wrote none).
+            wall_before = evals[-1].get("time/wall_s", 0.0) if evals else 0.0
+            if (run_dir / "summary.json").exists():
+                references_s += float(json.loads((run_dir / "summary.json").read_text()).get("references_s", 0.0))
         if done_evals < n_evals:
             log.info("training: %s env steps per seed in %d evaluation period%s%s; the next one includes compiling the "
                      "training program (minutes on a CPU; loaded from the cache when this config was compiled before)",
@@ -222,7 +230,7 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
             row.update({"eval/return": float(np.mean(ev["eval/return"])),
                         "eval/returns": _host(ev["eval/return"]),
                         "eval/success": float(np.mean(ev["eval/success"])),
-                        "time/chunk_s": elapsed, "time/wall_s": time.time() - t_start,
+                        "time/chunk_s": elapsed, "time/wall_s": wall_before + time.time() - t_start,
                         "time/env_steps_per_s": per_eval * algo.env_steps_per_iteration * cfg.seeds / elapsed})
             evals.append(row)
             with open(run_dir / "metrics.jsonl", "a") as f:
@@ -252,7 +260,7 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
         "learner_success": last.get("eval/success"),
         "expert_return": references.get("expert"), "pi_star_return": references.get("pi*"),
         "bc_return": references.get("bc"), "random_return": references.get("random"),
-        "wall_clock_s": time.time() - t_start, "references_s": references_s, "device": jax.devices()[0].device_kind,
+        "wall_clock_s": wall_before + time.time() - t_start, "references_s": references_s, "device": jax.devices()[0].device_kind,
         "xla_flags": os.environ.get("XLA_FLAGS", ""),  # guitar_jax/_xla_flags.py sets one on CPU
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))

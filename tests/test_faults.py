@@ -227,7 +227,12 @@ def test_time_budget_stop_then_resume_in_process_equals_uninterrupted(uninterrup
     assert len(rows(parts)) == 1 and checkpoints(parts) == ["step_000000001"]
     resumed_cfg, run_dir = run_lib.resolve(run_lib.parse_args(["--resume", str(parts)]))
     assert resumed_cfg == cfg and run_dir == parts
-    assert run_lib.train(resumed_cfg, parts, progress=False)["finished"]
+    done = run_lib.train(resumed_cfg, parts, progress=False)
+    assert done["finished"]
+    # The wall-clock goes on from the stopped call's: rows increase, the references' time is kept.
+    walls = [r["time/wall_s"] for r in rows(parts)]
+    assert walls == sorted(walls) and done["wall_clock_s"] >= walls[-1]
+    assert done["references_s"] >= cut["references_s"] > 0
     a, b = comparable(whole), comparable(parts)
     assert len(a) == len(b) == 3
     for ra, rb in zip(a, b):
