@@ -29,8 +29,11 @@ def make_optimizer(
         else learning_rate
     )
     if optimistic:
-        # alpha = beta = 1: the classic optimistic step x_{t+1} = x_t - 2 lr r_t + lr r_{t-1}.
-        opt = optax.optimistic_adam_v2(lr, alpha=1.0, beta=1.0)
+        # alpha = beta = 1: the classic optimistic step x_{t+1} = x_t - 2 lr r_t + lr r_{t-1}, with
+        # r_t Adam's bias-corrected m_t / (sqrt(v_t) + eps) as in Daskalakis et al.'s OAdam (the
+        # paper's citation). optax defaults to a Nesterov first moment, another method: off.
+        # As in optax, the first step has r_0 = r_1 (a plain Adam step).
+        opt = optax.optimistic_adam_v2(lr, alpha=1.0, beta=1.0, nesterov=False)
     else:
         opt = optax.adam(lr)
     if max_grad_norm:

@@ -117,7 +117,7 @@ def test_oadam_is_optimistic_adam_with_linear_decay():
     expert = Batch(obs=jax.random.normal(jax.random.key(4), (8, 2)), action=jnp.ones((8, 1)))
     learner = Batch(obs=jax.random.normal(jax.random.key(5), (8, 2)), action=-jnp.ones((8, 1)))
     state = disc.init(cfg, 2, 1, key)
-    ref_tx = optax.optimistic_adam_v2(optax.linear_schedule(1e-2, 0.0, total), alpha=1.0, beta=1.0)
+    ref_tx = optax.optimistic_adam_v2(optax.linear_schedule(1e-2, 0.0, total), alpha=1.0, beta=1.0, nesterov=False)
     ref_params, ref_opt = state.params, ref_tx.init(state.params)
     ours = jax.jit(lambda s, k: disc.update(cfg, s, expert, learner, k, total)[0])
 
