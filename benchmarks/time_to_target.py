@@ -61,10 +61,10 @@ def main(argv=None) -> int:
     out = Path(run_args[run_args.index("--out") + 1]) if "--out" in run_args else Path("runs")
     before = set(out.glob("*")) if out.exists() else set()
     code = run_lib.main(run_args + ["--no-progress"])
-    made = sorted(set(out.glob("*")) - before, key=lambda d: d.stat().st_mtime)
     if "--resume" in run_args:  # a run stopped by its --time-budget, continued: its clock goes on
         run_dir = Path(run_args[run_args.index("--resume") + 1])
     else:
+        made = sorted(set(out.glob("*")) - before, key=lambda d: d.stat().st_mtime)
         run_dir = made[-1] if made else None
     if code != 0 or run_dir is None:
         print(f"error: the run failed (exit {code}); nothing to measure", file=sys.stderr)

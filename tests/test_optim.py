@@ -26,7 +26,7 @@ def by_hand(grads, lr0, decay_steps=None, optimistic=True, b1=0.9, b2=0.999, eps
 
 @pytest.mark.parametrize("optimistic, decay_steps", [(True, None), (True, 8), (False, None)])
 def test_make_optimizer_matches_the_hand_computed_steps(optimistic, decay_steps):
-    grads = np.random.default_rng(0).normal(size=(6, 5)).astype(np.float64)
+    grads = np.random.default_rng(0).normal(size=(6, 5))  # float64
     expected = by_hand(grads, 1e-2, decay_steps, optimistic)
     tx = make_optimizer(1e-2, decay_steps=decay_steps, optimistic=optimistic)
     x = jnp.zeros(5)
