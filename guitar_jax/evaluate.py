@@ -21,21 +21,49 @@ def make_evaluator(env, network: PolicyNetwork | None, num_episodes: int, determ
     policy of the same network shape (the learner, the expert and pi*); evaluators are memoised
     per (env, network, num_episodes, deterministic), so later runs in one process reuse the compile.
     """
-    horizon = env.episode_length
+    side_by_side = _side_by_side(env, (network,), num_episodes, deterministic)
+    return jax.jit(lambda params, key: side_by_side((params,), key[None])[0])
 
-    def evaluate(params, key):
-        k_reset, k_run = jax.random.split(key)
-        state = jax.vmap(env.reset)(jax.random.split(k_reset, num_episodes))
+
+@functools.lru_cache(maxsize=64)
+def make_joint_evaluator(env, networks: tuple, num_episodes: int, deterministic: bool = True
+                         ) -> Callable[[tuple, jax.Array], tuple[dict, ...]]:
+    """A jitted `evaluate(params: tuple, keys: [P]) -> tuple of P metric dicts` for P policies at once.
+
+    Policy i's episodes are those of `make_evaluator(env, networks[i], num_episodes)(params[i],
+    keys[i])`, but the P * num_episodes episodes run as one env batch: one program with one MJX
+    rollout compiles instead of one per network shape (the run's reference returns: random,
+    expert, pi* and BC; 50 s against 100 s on humanoid_long_thigh, 2 CPU cores, 2026-12-21,
+    benchmarks/joint_evaluation.py). The two programs round floats alike on the pointmass (equal
+    figures, tests/test_evaluate.py); on a body as chaotic as the humanoid a last-bit difference
+    can grow over 1,000 steps into a fall in one and not the other, so there the episodes agree
+    in distribution, not one by one.
+    """
+    return jax.jit(_side_by_side(env, tuple(networks), num_episodes, deterministic))
+
+
+def _side_by_side(env, networks: tuple, num_episodes: int, deterministic: bool):
+    """The evaluation of len(networks) policies, each on its own num_episodes envs of one batch."""
+    horizon, n, count = env.episode_length, num_episodes, len(networks)
+
+    def act(network, params, obs, k):
+        if network is None:
+            return jax.random.uniform(k, (n, env.action_size), minval=-1.0, maxval=1.0)
+        if deterministic:
+            return network.mode(params, obs)
+        return network.sample(params, obs, k)[0]
+
+    def evaluate(params, keys):
+        splits = jax.vmap(jax.random.split)(keys)  # [P, 2]: as make_evaluator splits its one key
+        k_reset, k_run = splits[:, 0], splits[:, 1]
+        reset_keys = jax.vmap(lambda k: jax.random.split(k, n))(k_reset).reshape(count * n)
+        state = jax.vmap(env.reset)(reset_keys)
         x_start = state.pipeline_state.qpos[:, 0]
 
-        def body(carry, k):
+        def body(carry, ks):  # ks: [P] this step's key per policy
             state, alive, ret, length, success, x_end = carry
-            if network is None:
-                action = jax.random.uniform(k, (num_episodes, env.action_size), minval=-1.0, maxval=1.0)
-            elif deterministic:
-                action = network.mode(params, state.obs)
-            else:
-                action = network.sample(params, state.obs, k)[0]
+            obs = state.obs.reshape((count, n, -1))
+            action = jnp.concatenate([act(networks[i], params[i], obs[i], ks[i]) for i in range(count)])
             state = jax.vmap(env.step)(state, action)
             ret = ret + alive * state.reward
             length = length + alive
@@ -44,14 +72,21 @@ def make_evaluator(env, network: PolicyNetwork | None, num_episodes: int, determ
             alive = alive * (1.0 - state.done)
             return (state, alive, ret, length, success, x_end), None
 
-        zeros = jnp.zeros(num_episodes)
-        init = (state, jnp.ones(num_episodes), zeros, zeros, zeros, x_start)
-        (_, _, ret, length, success, x_end), _ = jax.lax.scan(body, init, jax.random.split(k_run, horizon))
-        return {"eval/return": jnp.mean(ret), "eval/return_std": jnp.std(ret), "eval/returns": ret,
-                "eval/episode_length": jnp.mean(length), "eval/lengths": length,
-                "eval/success": jnp.mean(success), "eval/successes": success, "eval/x_distances": x_end - x_start}
+        step_keys = jax.vmap(lambda k: jax.random.split(k, horizon), out_axes=1)(k_run)  # [H, P]
+        zeros = jnp.zeros(count * n)
+        init = (state, jnp.ones(count * n), zeros, zeros, zeros, x_start)
+        (_, _, ret, length, success, x_end), _ = jax.lax.scan(body, init, step_keys)
 
-    return jax.jit(evaluate)
+        def figures(i):
+            part = slice(i * n, (i + 1) * n)
+            r, l, s, dx = ret[part], length[part], success[part], (x_end - x_start)[part]
+            return {"eval/return": jnp.mean(r), "eval/return_std": jnp.std(r), "eval/returns": r,
+                    "eval/episode_length": jnp.mean(l), "eval/lengths": l,
+                    "eval/success": jnp.mean(s), "eval/successes": s, "eval/x_distances": dx}
+
+        return tuple(figures(i) for i in range(count))
+
+    return evaluate
 
 
 def iqm(values) -> float:

@@ -5,13 +5,14 @@ import logging
 import time
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 import guitar_jax as gj
 from guitar_jax import resets as resets_lib
 from guitar_jax.agents import bc
 from guitar_jax.config import Config, ConfigError
-from guitar_jax.evaluate import make_evaluator
+from guitar_jax.evaluate import make_joint_evaluator
 
 log = logging.getLogger(__name__)
 
@@ -90,21 +91,23 @@ def reference_returns(exp: Experiment, key, with_bc: bool = True) -> dict:
     log.info("reference returns on %s: random, expert and pi* policies (%d episodes each)%s ...", cfg.env,
              cfg.eval_episodes, " and a BC fit" if with_bc else "")
     t0 = time.time()
-    out = {}
     keys = jax.random.split(key, 4)
-    out["random"] = float(make_evaluator(env, None, cfg.eval_episodes)(None, keys[0])["eval/return"])
+    out = {"random": None, "expert": None, "pi*": None}
+    # (name, network, params, key) of each policy evaluated; one program evaluates them side by side.
+    policies = [("random", None, None, keys[0])]
     for name, policy_name, k in (("expert", cfg.expert_policy, keys[1]), ("pi*", cfg.realizable_policy, keys[2])):
         try:
             policy = load_named_policy(policy_name) if policy_name else None
         except FileNotFoundError:
             policy = None
-        if policy is None or policy.network.obs_size != env.observation_size:
-            out[name] = None
-            continue
-        out[name] = float(make_evaluator(env, policy.network, cfg.eval_episodes)(policy.params, k)["eval/return"])
+        if policy is not None and policy.network.obs_size == env.observation_size:
+            policies.append((name, policy.network, policy.params, k))
     if with_bc:
         network, params = bc_policy(cfg, [exp.expert], keys[3])
-        out["bc"] = float(make_evaluator(env, network, cfg.eval_episodes)(params, keys[3])["eval/return"])
+        policies.append(("bc", network, params, keys[3]))
+    evaluate = make_joint_evaluator(env, tuple(p[1] for p in policies), cfg.eval_episodes)
+    figures = evaluate(tuple(p[2] for p in policies), jnp.stack([p[3] for p in policies]))
+    out.update({p[0]: float(f["eval/return"]) for p, f in zip(policies, figures)})
     shown = ", ".join(f"{k} {'n/a' if v is None else f'{v:.1f}'}" for k, v in out.items())
     log.info("reference returns: %s (%.0f s)", shown, time.time() - t0)
     return out

@@ -15,11 +15,12 @@ import argparse
 import json
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from guitar_jax.data import load_named_policy
 from guitar_jax.envs import make_env
-from guitar_jax.evaluate import make_evaluator
+from guitar_jax.evaluate import make_joint_evaluator
 
 
 def check(name: str, episodes: int = 32, seed: int = 0) -> dict:
@@ -27,9 +28,11 @@ def check(name: str, episodes: int = 32, seed: int = 0) -> dict:
     policy = load_named_policy(name)
     env = make_env(policy.meta.get("env", name))
     key = jax.random.key(seed)
-    ev = jax.device_get(make_evaluator(env, policy.network, episodes)(policy.params, key))
+    # The policy and the random one side by side, from the same key: one compile, not two.
+    ev, rand = jax.device_get(make_joint_evaluator(env, (policy.network, None), episodes)(
+        (policy.params, None), jnp.stack([key, key])))
     ret, length, dx, success = (np.asarray(ev[f"eval/{k}"]) for k in ("returns", "lengths", "x_distances", "successes"))
-    random_return = float(make_evaluator(env, None, episodes)(None, key)["eval/return"])
+    random_return = float(rand["eval/return"])
     return {
         "name": name, "env": env.name, "device": f"{jax.devices()[0].platform}", "episodes": episodes,
         "return_mean": float(ret.mean()), "return_std": float(ret.std()), "random_return": random_return,
