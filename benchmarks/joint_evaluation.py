@@ -26,7 +26,7 @@ import guitar_jax as gj  # noqa: E402
 from guitar_jax.agents.policy import PolicyNetwork  # noqa: E402
 from guitar_jax.config import load_config  # noqa: E402
 from guitar_jax.data import load_named_policy  # noqa: E402
-from guitar_jax.evaluate import _side_by_side, make_joint_evaluator  # noqa: E402
+from guitar_jax.evaluate import make_evaluator, make_joint_evaluator  # noqa: E402
 
 
 def policies(cfg, env):
@@ -53,12 +53,8 @@ def main():
     keys = jax.random.split(jax.random.key(0), len(pols))
 
     t = time.perf_counter()
-    alone, programs = [], {}
-    for (_, net, params), k in zip(pols, keys):
-        # One program per network shape, as make_evaluator's memo gives (expert and pi* share one).
-        if net not in programs:
-            programs[net] = jax.jit(_side_by_side(env, (net,), episodes, True))
-        alone.append(jax.device_get(programs[net]((params,), k[None])[0]))
+    # make_evaluator's memo gives one program per network shape (expert and pi* share one).
+    alone = [jax.device_get(make_evaluator(env, net, episodes)(params, k)) for (_, net, params), k in zip(pols, keys)]
     one_at_a_time = time.perf_counter() - t
 
     t = time.perf_counter()
