@@ -69,6 +69,11 @@ class Config:
     reward_shift: str = "none"
     eval_every: int = 50_000  # solver env steps between evaluations
     eval_episodes: int = 10  # episodes per evaluation
+    # Episodes per policy of the run's one-off reference returns (random, expert, pi*, BC), from
+    # which "90% of pi*" targets and the curves' reference lines are read: more than eval_episodes,
+    # as a humanoid pi* falls in ~1/5 of its episodes (returns ~10,000 or ~3,000), so 4 episodes
+    # put the reference's standard error near 15% and 32 near 5% (humanoid_long_thigh, 2026-12-21).
+    reference_episodes: int = 32
     rollin_states: int = 20_000  # reset-buffer size of BC roll-in states (reset_mode=bc_rollin)
     checkpoint_every: int = 1  # evaluations between checkpoints
     disc: DiscriminatorConfig = DiscriminatorConfig()
@@ -93,7 +98,7 @@ class Config:
         if not 0.0 <= self.alpha <= 1.0:
             raise ConfigError(f"alpha must lie in [0, 1] (probability of a reset-distribution reset), got {self.alpha}")
         for name in ("seeds", "total_env_steps", "num_envs", "disc_every", "learner_trajectories", "eval_every",
-                     "eval_episodes", "rollin_states", "checkpoint_every"):
+                     "eval_episodes", "reference_episodes", "rollin_states", "checkpoint_every"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
         if self.algo != "bc" and not self.expert_data:

@@ -89,7 +89,7 @@ def reference_returns(exp: Experiment, key, with_bc: bool = True) -> dict:
 
     cfg, env = exp.cfg, exp.env
     log.info("reference returns on %s: random, expert and pi* policies (%d episodes each)%s ...", cfg.env,
-             cfg.eval_episodes, " and a BC fit" if with_bc else "")
+             cfg.reference_episodes, " and a BC fit" if with_bc else "")
     t0 = time.time()
     keys = jax.random.split(key, 4)
     out = {"random": None, "expert": None, "pi*": None}
@@ -105,7 +105,7 @@ def reference_returns(exp: Experiment, key, with_bc: bool = True) -> dict:
     if with_bc:
         network, params = bc_policy(cfg, [exp.expert], keys[3])
         policies.append(("bc", network, params, keys[3]))
-    evaluate = make_joint_evaluator(env, tuple(p[1] for p in policies), cfg.eval_episodes)
+    evaluate = make_joint_evaluator(env, tuple(p[1] for p in policies), cfg.reference_episodes)
     figures = evaluate(tuple(p[2] for p in policies), jnp.stack([p[3] for p in policies]))
     out.update({p[0]: float(f["eval/return"]) for p, f in zip(policies, figures)})
     shown = ", ".join(f"{k} {'n/a' if v is None else f'{v:.1f}'}" for k, v in out.items())

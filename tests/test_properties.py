@@ -49,7 +49,7 @@ BOOL_KEYS = sorted(k for k, v in DEFAULTS.items() if isinstance(v, bool))
 # and ppo.* check them in Config.validate(). Type coercion alone is tested on the latter.
 UNCHECKED = lambda keys: [k for k in keys if not k.startswith(("disc.", "bc."))]
 SIZES = ("seeds", "total_env_steps", "num_envs", "disc_every", "learner_trajectories", "eval_every",
-         "eval_episodes", "rollin_states", "checkpoint_every")
+         "eval_episodes", "reference_episodes", "rollin_states", "checkpoint_every")
 
 text_no_eq = st.text(st.characters(exclude_characters="=", exclude_categories=("Cs",)), min_size=1, max_size=12)
 
@@ -174,6 +174,7 @@ overrides = st.fixed_dictionaries({}, optional={
     "num_envs": st.integers(1, 4096),
     "alpha": st.floats(0.0, 1.0),
     "eval_episodes": st.integers(1, 100),
+    "reference_episodes": st.integers(1, 100),
     "disc.lr": st.floats(1e-8, 1.0),
     "disc.gp_coef": st.floats(0.0, 100.0),
     "disc.hidden": st.lists(st.integers(1, 512), max_size=3).map(tuple),
