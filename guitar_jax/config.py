@@ -72,7 +72,8 @@ class Config:
     # Episodes per policy of the run's one-off reference returns (random, expert, pi*, BC), from
     # which "90% of pi*" targets and the curves' reference lines are read: more than eval_episodes,
     # as a humanoid pi* falls in ~1/5 of its episodes (returns ~10,000 or ~3,000), so 4 episodes
-    # put the reference's standard error near 15% and 32 near 5% (humanoid_long_thigh, 2026-12-21).
+    # put the reference's standard error at 14% and 32 at 5% (humanoid_long_thigh, 2026-12-21,
+    # benchmarks/reference_episodes.py).
     reference_episodes: int = 32
     rollin_states: int = 20_000  # reset-buffer size of BC roll-in states (reset_mode=bc_rollin)
     checkpoint_every: int = 1  # evaluations between checkpoints
