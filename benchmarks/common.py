@@ -56,6 +56,18 @@ def best_times(fns: dict, rounds: int = 5) -> dict:
     return best
 
 
+def emit_row(row: dict, out: str | None = None) -> dict:
+    """A standalone script's result: row plus device, cpus, machine and date, printed as JSON and,
+    given out, written there."""
+    row = {**row, "device": jax.devices()[0].device_kind, "cpus": os.cpu_count(),
+           "machine": platform.processor() or platform.machine(), "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+    print(json.dumps(row, indent=1))
+    if out:
+        with open(out, "w") as f:
+            json.dump(row, f, indent=1)
+    return row
+
+
 def write_result(name: str, payload: dict) -> Path:
     """Writes benchmarks/results/<name>-<machine>-<date>.json and returns its path."""
     RESULTS.mkdir(parents=True, exist_ok=True)

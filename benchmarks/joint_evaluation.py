@@ -12,9 +12,7 @@ physics, which both use.
 """
 
 import argparse
-import json
 import os
-import platform
 import time
 
 os.environ.setdefault("JAX_ENABLE_COMPILATION_CACHE", "false")
@@ -27,6 +25,11 @@ from guitar_jax.agents.policy import PolicyNetwork  # noqa: E402
 from guitar_jax.config import load_config  # noqa: E402
 from guitar_jax.data import load_named_policy  # noqa: E402
 from guitar_jax.evaluate import make_evaluator, make_joint_evaluator  # noqa: E402
+
+try:
+    from benchmarks.common import emit_row  # noqa: E402
+except ImportError:  # run as a script: python benchmarks/joint_evaluation.py
+    from common import emit_row  # noqa: E402
 
 
 def policies(cfg, env):
@@ -66,13 +69,8 @@ def main():
            "one_at_a_time_s": one_at_a_time, "side_by_side_s": side_by_side,
            "ratio": one_at_a_time / side_by_side,
            "returns_one_at_a_time": [float(r["eval/return"]) for r in alone],
-           "returns_side_by_side": [float(r["eval/return"]) for r in joint],
-           "device": jax.devices()[0].device_kind, "cpus": os.cpu_count(), "machine": platform.processor() or platform.machine(),
-           "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
-    print(json.dumps(row, indent=1))
-    if a.out:
-        with open(a.out, "w") as f:
-            json.dump(row, f, indent=1)
+           "returns_side_by_side": [float(r["eval/return"]) for r in joint]}
+    emit_row(row, a.out)
 
 
 if __name__ == "__main__":

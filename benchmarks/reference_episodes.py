@@ -12,10 +12,8 @@ mean, standard deviation and the standard error a count of n episodes gives (s.d
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
-import time
 
 os.environ.setdefault("JAX_ENABLE_COMPILATION_CACHE", "false")
 
@@ -73,16 +71,11 @@ def main():
     per_policy = spread(a.env, max(a.episodes))
     for fig in per_policy.values():
         fig["standard_error"] = {n: fig["std"] / n ** 0.5 for n in a.episodes}
-    import jax
-
-    row = {"env": a.env, "reference_returns": {n: t for n, t in timings.items()},
-           f"spread_over_{max(a.episodes)}_episodes": per_policy,
-           "device": jax.devices()[0].device_kind, "cpus": os.cpu_count(), "machine": platform.processor() or platform.machine(),
-           "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
-    print(json.dumps(row, indent=1))
-    if a.out:
-        with open(a.out, "w") as f:
-            json.dump(row, f, indent=1)
+    try:
+        from benchmarks.common import emit_row
+    except ImportError:  # run as a script: python benchmarks/reference_episodes.py
+        from common import emit_row
+    emit_row({"env": a.env, "reference_returns": timings, f"spread_over_{max(a.episodes)}_episodes": per_policy}, a.out)
 
 
 if __name__ == "__main__":
