@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # GPU benchmarks on the device machine; results come back under $OUT/results.
 # Usage (device `run` command, .whl carried):  bash benchmarks/gpu/bench.sh suite|ppo_loop|vs_brax_ppo|ppo_variants|latency|ttt|paper [seconds]
-#   suite:        python -m benchmarks --gpu (rows 1-5 at 4096+ envs, GUITAR with PPO at 4096 and 8192)
+#   suite:        python -m benchmarks --gpu ${SUITE_ARGS} (rows 1-5 at 4096+ envs, GUITAR with PPO at 4096 and 8192)
 #   ppo_loop:     GUITAR loop with PPO on ant at 4096, 8192 and 16384 envs (issue 6's 1M env steps/s
 #                 goal; guitar_ppo.py separates PPO calls from the learner-episode + disc overhead)
 #   vs_brax_ppo:  ours vs Brax ppo.train on our Ant, 3 seeds, same budget (issue 3's GPU comparison)
@@ -30,7 +30,7 @@ export XLA_PYTHON_CLIENT_MEM_FRACTION=0.9 JAX_COMPILATION_CACHE_DIR=/tmp/jaxcach
 export GUITAR_JAX_KEEP_XLA_FLAGS=1
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/log-$what.txt"
 case $what in
-  suite) cmd=(python3 -u -m benchmarks --gpu) ;;
+  suite) cmd=(python3 -u -m benchmarks --gpu ${SUITE_ARGS:-}) ;;  # ${SUITE_ARGS}: e.g. "--only 3" (one call per row group)
   # ${PPO_ENVS}: the env batches, in order (default 4096 8192 16384).
   # ${LEARNER}: the learner samples' source (episodes | rollout | "episodes rollout", each in turn).
   ppo_loop) cmd=(bash -c "for n in ${PPO_ENVS:-4096 8192 16384}; do for l in ${LEARNER:-episodes}; do
