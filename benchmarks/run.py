@@ -53,6 +53,9 @@ class Profile:
     loop_sizes: tuple = (1, 16, 64, 256, 1024)
     loop_repeats: int = 2
     ppo_loop_sizes: tuple = (256,)  # N of the GUITAR loop with PPO (PPOConfig's layout: unroll 5 x 16 unrolls)
+    # its learner samples' sources (Config.learner_source); the GPU profile adds "rollout", the
+    # source that reaches 1M env steps/s (the sequential learner episodes cost ~1.6 s per update there)
+    ppo_learner_sources: tuple = ("episodes",)
     compare_envs: int = 16  # N of the GUITAR loop in rows 4 and 5 (paper.toml: 16)
     sb3_timed_steps: int = 1024
     sb3_learning_starts: int | None = None  # None: paper.toml's 10,000
@@ -66,7 +69,8 @@ PROFILES = {
     "full": Profile("full"),
     "quick": Profile("quick", env_names=("ant",), update_rounds=2, loop_sizes=(1, 16, 64), sb3_timed_steps=256),
     "gpu": Profile("gpu", env_batch=4096, native_threads=os.cpu_count() or 2, ppo_envs=4096,
-                   loop_sizes=(256, 1024, 4096, 16384), compare_envs=4096, ppo_loop_sizes=(4096, 8192), sb3_timed_steps=1024,
+                   loop_sizes=(256, 1024, 4096, 16384), compare_envs=4096, ppo_loop_sizes=(4096, 8192),
+                   ppo_learner_sources=("episodes", "rollout"), sb3_timed_steps=1024,
                    peer={"sac_envs": 4096, "sac_chunk_calls": 8, "sac_learning_starts": 8192, "sac_buffer": 1_000_000,
                          "ppo_envs": 4096, "ppo_unroll": 5, "ppo_unrolls": 16, "ppo_minibatches": 32,
                          "ppo_chunk_calls": 5, "eval_episodes": 16}),
@@ -80,6 +84,7 @@ def smoke(p: Profile) -> Profile:
     q = PROFILES["quick"]
     return dataclasses.replace(
         q, name=p.name + "-smoke", native_threads=p.native_threads, update_rounds=1, loop_sizes=(q.compare_envs,),
+        ppo_learner_sources=p.ppo_learner_sources,
         loop_repeats=1, sb3_timed_steps=64, sb3_learning_starts=256)
 
 
@@ -236,18 +241,29 @@ def row_loop(p: Profile, ctx: dict) -> tuple[dict, list]:
     gpu = p.name == "gpu"
     layout = guitar_ppo.DEFAULT_LAYOUT
     ppo_rows = {}
-    for n in p.ppo_loop_sizes:
-        print(f"[3] GUITAR loop with PPO, ant, N={n}", flush=True)
-        r = guitar_ppo.measure("ant", n, layout, repeats=max(3, p.loop_repeats))
-        ppo_rows[str(n)] = r
-        sps = r["measured_env_steps_per_s"]
-        table.append(table_row(
-            f"3 GUITAR loop with PPO, ant, N={n} ({guitar_ppo.describe(layout)}; disc every "
-            f"{r['measured_disc_every']:,} env steps)",
-            f"{_fmt(sps)} env steps/s", f"PPO calls alone {_fmt(r['solver_env_steps_per_s'])} env steps/s; "
-            f"learner episodes + disc {_fmt(r['overhead_s_per_iteration'])} s per iteration",
-            None, ">= 1,000,000 env steps/s on one H100" if gpu else "—",
-            f"python benchmarks/guitar_ppo.py --envs {n}", (sps >= 1e6) if gpu else None))
+    for source in p.ppo_learner_sources:
+        for n in p.ppo_loop_sizes:
+            print(f"[3] GUITAR loop with PPO, ant, N={n}, learner samples from {source}", flush=True)
+            try:
+                r = guitar_ppo.measure("ant", n, layout, repeats=max(3, p.loop_repeats), learner_source=source)
+            except ValueError as err:  # the rollout source needs num_envs / 32 start-only envs (irl/loop.py)
+                if source == "episodes":
+                    raise
+                table.append(table_row(f"3 GUITAR loop with PPO, ant, N={n}, learner samples: {source}",
+                                       f"not run at this size: {err}", "—", None, "—",
+                                       f"python benchmarks/guitar_ppo.py --envs {n} --learner-source {source}"))
+                continue
+            # keys: N alone for the default source (the JSON layout before 2026-12-21), N-source otherwise
+            ppo_rows[str(n) if source == "episodes" else f"{n}-{source}"] = r
+            sps = r["measured_env_steps_per_s"]
+            flag = "" if source == "episodes" else f" --learner-source {source}"
+            table.append(table_row(
+                f"3 GUITAR loop with PPO, ant, N={n}, learner samples: {source} ({guitar_ppo.describe(layout)}; "
+                f"disc every {r['measured_disc_every']:,} env steps)",
+                f"{_fmt(sps)} env steps/s", f"PPO calls alone {_fmt(r['solver_env_steps_per_s'])} env steps/s; "
+                f"learner samples + disc {_fmt(r['overhead_s_per_iteration'])} s per iteration",
+                None, ">= 1,000,000 env steps/s on one H100" if gpu else "—",
+                f"python benchmarks/guitar_ppo.py --envs {n}{flag}", (sps >= 1e6) if gpu else None))
     return {**{str(n): r for n, r in res.items()}, "ppo": ppo_rows}, table
 
 
@@ -350,6 +366,7 @@ def row_brax(p: Profile, ctx: dict) -> tuple[dict, list]:
                 f"5 GUITAR loop, {label} (ant, N={p.compare_envs}) vs Brax SAC plain RL (N={r['num_envs']}), UTD 1, "
                 f"in alternation (median of {len(x['ratios'])} pairs)", f"{_fmt(x['env_steps_per_s'])} env steps/s",
                 f"{_fmt(x['brax_env_steps_per_s'])} env steps/s (Brax)", x["ratio"], ">= 1x", cmd, x["ratio"] >= 1))
+        ctx.get("save_partial", lambda raw, rows: None)(res, table)  # a run cut in the PPO half keeps these
     if "ppo" in p.peer_algos:
         res.update({k: v for k, v in brax_peer.measure("ant", sizes, ("ppo",)).items() if k == "ppo"})
     if "ppo" in res:
@@ -420,14 +437,19 @@ def main(argv=None):
     if args.only:
         suffix += "-only-" + "-".join(args.rows)
 
-    def write(done: bool):
-        """The JSON so far (rewritten after every row, so a run cut short keeps its finished rows)."""
-        md = markdown(table)
+    def write(done: bool, partial: tuple = ()):
+        """The JSON so far (rewritten after every row, so a run cut short keeps its finished rows);
+        partial: (key, raw, rows) of a row still running, saved as far as it got."""
+        rows_so_far, results_so_far = table, results
+        if partial:
+            key, raw, rows = partial
+            rows_so_far = table + rows
+            results_so_far = {**results, f"{key}-{ROW_NAMES[key]}": {"partial": True, **raw}}
         payload = {"command": command, "profile": dataclasses.asdict(profile), "rows_run": args.rows,
                    "complete": done, "wall_s": time.perf_counter() - t_start, "load_avg_1m_start": load_start,
                    "load_avg_1m_end": os.getloadavg()[0], "cpu_count": os.cpu_count(),
-                   "python": sys.version.split()[0], "table": table, "markdown": md, "errors": errors,
-                   "results": _jsonable(results)}
+                   "python": sys.version.split()[0], "table": rows_so_far, "markdown": markdown(rows_so_far),
+                   "errors": errors, "results": _jsonable(results_so_far)}
         path = write_result("suite", payload)
         final = path.with_name(f"{machine()}-{datetime.date.today().isoformat()}{suffix}.json")
         path.replace(final)
@@ -435,6 +457,8 @@ def main(argv=None):
 
     for key in args.rows:
         t0 = time.perf_counter()
+        if not args.no_write:
+            ctx["save_partial"] = lambda raw, rows, key=key: write(done=False, partial=(key, raw, rows))
         try:
             raw, rows = ROWS[key](profile, ctx)
         except Exception as err:  # one failing row must not lose the others
