@@ -66,20 +66,36 @@ SMOKE = Budget(
 
 
 # --- ours -------------------------------------------------------------------------------------
+def chunks_of(total_steps: int, steps_per_call: int, num_evals: int) -> tuple[int, int]:
+    """(calls per chunk, chunks) of our host loop: at most num_evals chunks of whole calls, so it
+    trains per_chunk * chunks * steps_per_call <= total_steps env steps."""
+    calls = max(1, total_steps // steps_per_call)
+    per_chunk = max(1, calls // num_evals)
+    return per_chunk, min(num_evals, calls // per_chunk)
+
+
+def ppo_steps_trained(b: "Budget") -> int:
+    """The env steps our PPO trains on budget b, which Brax's ppo.train is given as num_timesteps:
+    Brax rounds its epochs up (ceil(num_timesteps / (num_evals * one call))) where we round down,
+    so at b.ppo_steps = 20M it trained 22.9M to our 19.7M (H100 runs of 2026-12-15 and -21)."""
+    per_call = b.ppo_envs * b.ppo_unroll * b.ppo_unrolls
+    per_chunk, chunks = chunks_of(b.ppo_steps, per_call, b.num_evals)
+    return per_chunk * chunks * per_call
+
+
 def train_ours(agent, env, total_steps, steps_per_call, budget, seed, episode_length):
     """Host loop: num_evals chunks of jitted lax.scan over agent.step, deterministic evals between."""
     from guitar_jax.evaluate import make_evaluator
 
     evaluate = make_evaluator(env, agent.network, budget.eval_episodes)
-    calls = max(1, total_steps // steps_per_call)
-    per_chunk = max(1, calls // budget.num_evals)
+    per_chunk, chunks = chunks_of(total_steps, steps_per_call, budget.num_evals)
     run = jax.jit(lambda s: jax.lax.scan(lambda c, _: agent.step(c), s, None, length=per_chunk), donate_argnums=0)
     key = jax.random.key(seed)
     state = jax.jit(agent.init)(key)
     curve, sps, train_time = [], [], 0.0
     ret = float(evaluate(agent.policy(state), jax.random.fold_in(key, 0))["eval/return"])
     curve.append((0, ret))
-    for i in range(1, calls // per_chunk + 1):
+    for i in range(1, chunks + 1):
         t0 = time.perf_counter()
         state, _ = run(state)
         jax.block_until_ready(state)
@@ -159,7 +175,7 @@ def brax_ppo(env, b: Budget, seed):
         entropy_cost=1e-2, reward_scaling=10.0, normalize_observations=True, clipping_epsilon=0.3,
         gae_lambda=0.95, network_factory=nets, seed=seed,
     )
-    return train_brax(fn, b, b.ppo_steps)
+    return train_brax(fn, b, ppo_steps_trained(b))
 
 
 def brax_sac(env, b: Budget, seed, between=None):
