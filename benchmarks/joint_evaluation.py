@@ -23,8 +23,8 @@ import jax.numpy as jnp  # noqa: E402
 import guitar_jax as gj  # noqa: E402
 from guitar_jax.agents.policy import PolicyNetwork  # noqa: E402
 from guitar_jax.config import load_config  # noqa: E402
-from guitar_jax.data import load_named_policy  # noqa: E402
 from guitar_jax.evaluate import make_evaluator, make_joint_evaluator  # noqa: E402
+from guitar_jax.experiment import reference_policies  # noqa: E402
 
 try:
     from benchmarks.common import emit_row  # noqa: E402
@@ -33,11 +33,7 @@ except ImportError:  # run as a script: python benchmarks/joint_evaluation.py
 
 
 def policies(cfg, env):
-    out = [("random", None, None)]
-    for name in (cfg.expert_policy, cfg.realizable_policy):
-        p = load_named_policy(name)
-        if p.network.obs_size == env.observation_size:
-            out.append((name, p.network, p.params))
+    out = [("random", None, None)] + [(name, net, params) for _, name, net, params in reference_policies(cfg, env)]
     bc = PolicyNetwork(env.observation_size, env.action_size, tuple(cfg.bc.hidden))
     out.append(("bc-shaped", bc, bc.init(jax.random.key(0))))
     return out

@@ -41,16 +41,12 @@ def spread(env_name: str, episodes: int) -> dict:
 
     import guitar_jax as gj
     from guitar_jax.config import load_config
-    from guitar_jax.data import load_named_policy
     from guitar_jax.evaluate import make_joint_evaluator
+    from guitar_jax.experiment import reference_policies
 
     cfg = load_config("guitar", env_name, "cpu")
     env = gj.make_env(env_name)
-    named = [("random", None, None)]
-    for label, name in (("expert", cfg.expert_policy), ("pi*", cfg.realizable_policy)):
-        p = load_named_policy(name)
-        if p.network.obs_size == env.observation_size:
-            named.append((label, p.network, p.params))
+    named = [("random", None, None)] + [(label, net, params) for label, _, net, params in reference_policies(cfg, env)]
     evaluate = make_joint_evaluator(env, tuple(n for _, n, _ in named), episodes)
     figures = jax.device_get(evaluate(tuple(q for _, _, q in named), jax.random.split(jax.random.key(1), len(named))))
     out = {}

@@ -79,29 +79,39 @@ def setup(cfg: Config, key) -> Experiment:
     return Experiment(cfg, env, expert, offline, resets)
 
 
+def reference_policies(cfg: Config, env) -> list:
+    """(label, policy name, network, params) of the expert and pi* named by cfg that can act on
+    `env`: a policy that is not shipped, or whose network takes another observation size than
+    env's, is left out."""
+    from guitar_jax.data import load_named_policy
+
+    out = []
+    for label, name in (("expert", cfg.expert_policy), ("pi*", cfg.realizable_policy)):
+        try:
+            policy = load_named_policy(name) if name else None
+        except FileNotFoundError:
+            policy = None
+        if policy is not None and policy.network.obs_size == env.observation_size:
+            out.append((label, name, policy.network, policy.params))
+    return out
+
+
 def reference_returns(exp: Experiment, key, with_bc: bool = True) -> dict:
     """Ground-truth returns on the learner env of the expert, pi*, BC(pi_E) and a random policy.
 
     The expert is evaluated on the learner's env (where its morphology differs this shows what
     misspecification costs it); a reference whose policy is not shipped is None.
     """
-    from guitar_jax.data import load_named_policy
-
     cfg, env = exp.cfg, exp.env
     log.info("reference returns on %s: random, expert and pi* policies (%d episodes each)%s ...", cfg.env,
              cfg.reference_episodes, " and a BC fit" if with_bc else "")
     t0 = time.time()
     keys = jax.random.split(key, 4)
     out = {"random": None, "expert": None, "pi*": None}
-    # (name, network, params, key) of each policy evaluated; one program evaluates them side by side.
+    # (label, network, params, key) of each policy evaluated; one program evaluates them side by side.
+    named = {label: (network, params) for label, _, network, params in reference_policies(cfg, env)}
     policies = [("random", None, None, keys[0])]
-    for name, policy_name, k in (("expert", cfg.expert_policy, keys[1]), ("pi*", cfg.realizable_policy, keys[2])):
-        try:
-            policy = load_named_policy(policy_name) if policy_name else None
-        except FileNotFoundError:
-            policy = None
-        if policy is not None and policy.network.obs_size == env.observation_size:
-            policies.append((name, policy.network, policy.params, k))
+    policies += [(label, *named[label], k) for label, k in (("expert", keys[1]), ("pi*", keys[2])) if label in named]
     if with_bc:
         network, params = bc_policy(cfg, [exp.expert], keys[3])
         policies.append(("bc", network, params, keys[3]))
