@@ -5,10 +5,17 @@ physics substeps per second (wrapped env steps x substeps vs raw mjx.step calls)
 one run. The buffer holds states at uniformly drawn episode steps with alpha = 0.5, so resets
 happen at the rate a GUITAR run sees.
 
-    python benchmarks/env_throughput.py [--envs ant humanoid] [--batch 256] [--steps 100]
+--brax adds Brax's own training wrappers (`brax.envs.wrappers.training.wrap`: episode limit and an
+auto-reset that selects the env's stored first state with `jnp.where`) around the same MjxEnv, as
+Brax's ppo.train / sac.train run it, from the same episode clocks: what our auto-reset (a fresh
+draw from the reset distribution through `mjx.forward`, in chunks, only on steps where an episode
+ends) costs against Brax's (a select over the whole state on every step, no new start states).
+
+    python benchmarks/env_throughput.py [--envs ant humanoid] [--batch 256] [--steps 100] [--brax]
 """
 
 import argparse
+import sys
 
 import jax
 import numpy as np
@@ -54,19 +61,44 @@ def raw_rollout(env, batch: int, substeps: int):
     return jax.jit(run)
 
 
-def measure(name: str, batch: int, steps: int, alpha: float = 0.5) -> dict:
+def brax_wrapped(env, batch: int, steps: int, clocks):
+    """Brax's training wrappers around env, reset with each env's episode clock set to `clocks`
+    (ours' initial t, so episodes end at the same rate at first), and their jitted rollout."""
+    from brax.envs.wrappers import training as brax_training
+
+    from guitar_jax.brax_compat import install_brax_shim
+
+    install_brax_shim()
+    benv = brax_training.wrap(env, episode_length=env.episode_length)
+    state = jax.jit(benv.reset)(jax.random.split(jax.random.PRNGKey(0), batch))  # Brax's raw-key layout
+    state = state.replace(info={**state.info, "steps": clocks.astype(state.info["steps"].dtype)})
+
+    def run(state, key):
+        def body(carry, k):
+            a = jax.random.uniform(k, (batch, env.action_size), minval=-1, maxval=1)
+            return benv.step(carry, a), None
+        state, _ = jax.lax.scan(body, state, jax.random.split(key, steps))
+        return state
+    return state, jax.jit(run)
+
+
+def measure(name: str, batch: int, steps: int, alpha: float = 0.5, brax: bool = False) -> dict:
     env = gj.make_env(name)
     venv = TrainEnv(env, batch, reset_buffer(env), alpha=alpha)
     state = jax.jit(venv.reset)(jax.random.key(0))
     wrapped = wrapped_rollout(venv, steps)
     substeps = steps * env.n_substeps
     raw = raw_rollout(env, batch, substeps)
-    times = best_times({"wrapped": lambda: wrapped(state, jax.random.key(1)),
-                        "raw": lambda: raw(state.pipeline_state, jax.random.key(1))})
+    timed = {"wrapped": lambda: wrapped(state, jax.random.key(1)),
+             "raw": lambda: raw(state.pipeline_state, jax.random.key(1))}
+    if brax:
+        brax_state, brax_run = brax_wrapped(env, batch, steps, state.info["t"])
+        timed["brax"] = lambda: brax_run(brax_state, jax.random.key(1))
+    times = best_times(timed)
     t_wrapped, t_raw = times["wrapped"], times["raw"]
     wrapped_env_sps = batch * steps / t_wrapped
     raw_physics_sps = batch * substeps / t_raw
-    return {
+    out = {
         "env": name, "batch": batch, "env_steps": steps, "substeps": env.n_substeps, "alpha": alpha,
         "wrapped_env_steps_per_s": wrapped_env_sps,
         "wrapped_physics_steps_per_s": wrapped_env_sps * env.n_substeps,
@@ -74,6 +106,10 @@ def measure(name: str, batch: int, steps: int, alpha: float = 0.5) -> dict:
         "raw_env_steps_per_s": raw_physics_sps / env.n_substeps,
         "ratio": wrapped_env_sps * env.n_substeps / raw_physics_sps,
     }
+    if brax:
+        out["brax_wrapped_env_steps_per_s"] = batch * steps / times["brax"]
+        out["ratio_vs_brax_wrappers"] = times["brax"] / t_wrapped
+    return out
 
 
 def main(argv=None):
@@ -81,14 +117,18 @@ def main(argv=None):
     parser.add_argument("--envs", nargs="+", default=["ant", "humanoid"])
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--steps", type=int, default=100, help="env steps per timed rollout")
+    parser.add_argument("--brax", action="store_true", help="also time Brax's training wrappers on the same env")
     args = parser.parse_args(argv)
-    rows = [measure(name, args.batch, args.steps) for name in args.envs]
-    print("| env | batch | wrapped env steps/s | raw MJX env steps/s | ratio (per substep) | machine |")
-    print("|---|---|---|---|---|---|")
+    rows = [measure(name, args.batch, args.steps, brax=args.brax) for name in args.envs]
+    extra = " Brax-wrapped env steps/s | ours / Brax's |" if args.brax else ""
+    print(f"| env | batch | wrapped env steps/s | raw MJX env steps/s | ratio (per substep) |{extra} machine |")
+    print("|---|---|---|---|---|" + ("---|---|" if args.brax else "") + "---|")
     for r in rows:
+        cols = (f" {r['brax_wrapped_env_steps_per_s']:,.0f} | {r['ratio_vs_brax_wrappers']:.2f} |" if args.brax else "")
         print(f"| {r['env']} | {r['batch']} | {r['wrapped_env_steps_per_s']:,.0f} | {r['raw_env_steps_per_s']:,.0f} "
-              f"| {r['ratio']:.2f} | {machine()} |")
-    path = write_result("env_throughput", {"command": "python benchmarks/env_throughput.py", "rows": rows})
+              f"| {r['ratio']:.2f} |{cols} {machine()} |")
+    command = "python benchmarks/env_throughput.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    path = write_result("env_throughput", {"command": command.strip(), "rows": rows})
     print(f"wrote {path}")
     return rows
 
