@@ -5,6 +5,8 @@
     python -m benchmarks --only 1 3      # some rows (numbers or names: env update loop sb3 brax)
     python -m benchmarks --gpu           # the same rows at large batch (4096+ envs) on a GPU
     python -m benchmarks --gpu --smoke   # tiny sizes on any machine: checks the GPU code path
+    python -m benchmarks --gpu --only 5 --peer-algos ppo   # one half of row 5 (on a GPU each half
+                                         # fills most of a 10-minute device call)
 
 Rows:
   1 env     env steps/s of TrainEnv (auto-reset from a ResetBuffer) vs raw jit(vmap(mjx.step)) in
@@ -399,6 +401,8 @@ def parse(argv=None):
     p.add_argument("--gpu", action="store_true", help="large-batch sizes (4096+ envs) for a GPU machine")
     p.add_argument("--smoke", action="store_true", help="tiny sizes: checks the selected profile's code path")
     p.add_argument("--no-write", action="store_true", help="print the table only")
+    p.add_argument("--peer-algos", nargs="+", choices=("sac", "ppo"), default=None,
+                   help="row 5's Brax comparisons to run (default both; on a GPU one 10-minute call holds one)")
     args = p.parse_args(argv)
     if args.quick and args.gpu:
         p.error("--quick and --gpu are different profiles; pick one")
@@ -425,6 +429,8 @@ def main(argv=None):
     profile = PROFILES["gpu" if args.gpu else "quick" if args.quick else "full"]
     if args.smoke:
         profile = smoke(profile)
+    if args.peer_algos:
+        profile = dataclasses.replace(profile, peer_algos=tuple(args.peer_algos))
     platform = jax.devices()[0].platform
     if args.gpu and platform != "gpu":
         print(f"warning: --gpu on a {platform} machine ({jax.devices()[0].device_kind})", flush=True)
@@ -436,6 +442,8 @@ def main(argv=None):
     suffix = "" if profile.name == "full" else f"-{profile.name}"
     if args.only:
         suffix += "-only-" + "-".join(args.rows)
+    if args.peer_algos:  # row 5's halves run apart write apart
+        suffix += "-peer-" + "-".join(profile.peer_algos)
 
     def write(done: bool, partial: tuple = ()):
         """The JSON so far (rewritten after every row, so a run cut short keeps its finished rows);

@@ -2,6 +2,8 @@
 # GPU benchmarks on the device machine; results come back under $OUT/results.
 # Usage (device `run` command, .whl carried):  bash benchmarks/gpu/bench.sh suite|ppo_loop|vs_brax_ppo|ppo_variants|env_wrappers|latency|ttt|paper [seconds]
 #   suite:        python -m benchmarks --gpu ${SUITE_ARGS} (rows 1-5 at 4096+ envs, GUITAR with PPO at 4096 and 8192)
+#                 one 10-minute call holds rows 1-2; then SUITE_ARGS="--only 3", "--only 5 --peer-algos sac",
+#                 "--only 5 --peer-algos ppo" (the H200 run of 2026-12-21 took 563 + 522 + 599 s for 1-2, 3, 5's SAC half)
 #   ppo_loop:     GUITAR loop with PPO on ant at 4096, 8192 and 16384 envs (issue 6's 1M env steps/s
 #                 goal; guitar_ppo.py separates PPO calls from the learner-episode + disc overhead)
 #   vs_brax_ppo:  ours vs Brax ppo.train on our Ant, 3 seeds, same budget (issue 3's GPU comparison)
