@@ -272,7 +272,8 @@ def parse_args(argv):
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", help="learner env (default humanoid_long_thigh); see python -m guitar_jax.envs list")
     p.add_argument("--algo", help=f"one of {', '.join(ALGOS)} (default guitar)")
-    p.add_argument("--preset", help="cpu (2 cores, ~20 min) or paper (the paper's hyperparameters, for a GPU)")
+    p.add_argument("--preset", help="cpu (2 cores, ~20 min; the default), gpu (PPO on 4,096 envs, learner samples in the "
+                   "PPO batch) or paper (the paper's SAC hyperparameters)")
     p.add_argument("--seeds", type=int, help="seeds, vmapped in one process")
     p.add_argument("--steps", type=int, help="solver env steps per seed (total_env_steps)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
