@@ -257,6 +257,12 @@ def presets() -> list[str]:
     return sorted(p.stem for p in (data_dir("configs") / "presets").glob("*.toml"))
 
 
+def irl_settings(envs_table: dict | None = None) -> list[str]:
+    """The learner envs of configs/envs.toml that name expert data: the IRL settings."""
+    table = _read(data_dir("configs") / "envs.toml") if envs_table is None else envs_table
+    return sorted(name for name, entry in table.items() if entry.get("expert_data"))
+
+
 def load_config(algo: str = "guitar", env: str = "humanoid_long_thigh", preset: str = "cpu",
                 overrides: dict[str, Any] | None = None) -> Config:
     """The validated config of one run (see the module docstring for the layers)."""
@@ -284,7 +290,7 @@ def load_config(algo: str = "guitar", env: str = "humanoid_long_thigh", preset: 
     if overrides:
         cfg = apply_overrides(cfg, overrides)
     if cfg.algo != "bc" and not cfg.expert_data:
-        settings = sorted(name for name, table in envs_table.items() if table.get("expert_data"))
+        settings = irl_settings(envs_table)
         trains = sorted(name for name, table in envs_table.items()
                         if env in (table.get("expert_policy"), table.get("realizable_policy")))
         role = f" (it is the env the policies of setting {', '.join(trains)} are trained on)" if trains else ""

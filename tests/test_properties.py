@@ -206,24 +206,22 @@ def test_locomotion_settings_shift_the_reward_and_mazes_do_not():
     assert config_from_dict(saved).reward_shift == "none"
 
 
-IRL_SETTINGS = ("ant", "ant_long_legs", "antmaze_block", "antmaze_time", "humanoid", "humanoid_long_thigh", "pointmass")
-
-
 def test_gpu_preset_loads_for_every_setting_and_its_learner_samples_fit_the_ppo_batch():
     """configs/presets/gpu.toml (PPO on 4,096 envs, learner_source rollout): every setting and
     algorithm loads, and the start-only envs that carry the learner samples stay within
     num_envs / 32 (irl.make would refuse the config otherwise); the humanoids take envs.toml's
     Brax Humanoid layout."""
-    from guitar_jax.config import presets
-    from guitar_jax.irl.loop import rollout_learner_envs, solver_steps_per_call
+    from guitar_jax.config import ALGOS, irl_settings, presets
+    from guitar_jax.irl.loop import rollout_learner_envs, solver_calls_per_disc_update
 
     assert "gpu" in presets()
-    for env in IRL_SETTINGS:
-        for algo in ("guitar", "mm", "filter", "bc", "bc_mix"):
+    assert len(irl_settings()) == 7
+    for env in irl_settings():
+        for algo in ALGOS:
             load_config(algo, env, "gpu")
         cfg = load_config("guitar", env, "gpu")
         assert cfg.solver == "ppo" and cfg.learner_source == "rollout", env
-        calls = max(1, cfg.disc_every // solver_steps_per_call(cfg, cfg.num_envs))
+        calls = solver_calls_per_disc_update(cfg)
         assert 0 < rollout_learner_envs(cfg, calls, gj.make_env(env).episode_length) <= cfg.num_envs // 32, env
     humanoid = load_config("guitar", "humanoid_long_thigh", "gpu")
     assert (humanoid.num_envs, humanoid.ppo.unroll_length, humanoid.ppo.reward_scale) == (2048, 10, 0.1)

@@ -82,6 +82,11 @@ def solver_steps_per_call(cfg, num_envs: int) -> int:
     return cfg.ppo.unroll_length * cfg.ppo.num_unrolls * num_envs
 
 
+def solver_calls_per_disc_update(cfg) -> int:
+    """Solver calls between two discriminator updates: disc_every rounded down to whole calls."""
+    return max(1, cfg.disc_every // solver_steps_per_call(cfg, cfg.num_envs))
+
+
 def rollout_learner_envs(cfg, calls: int, horizon: int) -> int:
     """L, the start-only envs of the PPO batch that give learner_trajectories * horizon samples
     per outer iteration of `calls` PPO calls. At most num_envs / 32 of them, so that the solver's
@@ -114,7 +119,7 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
                          f"env '{env.name}' has {env.observation_size}/{env.action_size}")
     alpha = cfg.alpha if resets is not None else 0.0
     per_call = solver_steps_per_call(cfg, cfg.num_envs)
-    calls = max(1, cfg.disc_every // per_call)
+    calls = solver_calls_per_disc_update(cfg)
     horizon = env.episode_length
     tail = rollout_learner_envs(cfg, calls, horizon) if cfg.learner_source == "rollout" else 0
     terminations = cfg.learner_terminations
