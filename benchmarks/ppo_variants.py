@@ -10,7 +10,11 @@ evaluation with each variant (and with --brax Brax's ppo.train), seeds outermost
 On CPU (2026-12-17, 256 envs) the gap reproduced on pointmass and the activation alone closed it
 (curve means, 2 seeds: ReLU -40, swish -10, Brax -13; the three orders -20 to -40), and on Ant
 swish learnt faster than ReLU over 1M steps (697 vs 506; final 1203 / 726 vs 384 / 409):
-benchmarks/results/ppo_variants-cpu2-AMD-EPYC-2026-12-17-summary.txt.
+benchmarks/results/ppo_variants-cpu2-AMD-EPYC-2026-12-17-summary.txt. On an H200 (2026-12-21,
+Ant, 20M steps, 3 seeds) the three orders together learnt as Brax does: finals 3,113 / 1,995 /
+3,014 against 1,836 / 1,898 / 1,147 with the textbook orders (curve means 1,434 vs 671), so they
+are our defaults since (benchmarks/results/ppo_variants-ant-gpu-h200-2026-12-21*, where "ours" is
+today's "textbook"); which of the three carries it was not run.
 
     python benchmarks/ppo_variants.py --out runs/ppo_variants --steps 20000000 --seeds 2
     python benchmarks/ppo_variants.py --out /tmp/pv --smoke        # tiny sizes, CPU
@@ -28,20 +32,23 @@ from pathlib import Path
 import numpy as np
 
 BRAX = {"activation": "swish", "normalize_first": True, "gae_per_minibatch": True, "advantage": "brax"}
+TEXTBOOK = {"normalize_first": False, "gae_per_minibatch": False, "advantage": "gae"}
+# Since 2026-12-21 our defaults are Brax's orders ("ours" = "brax_all"); the single-switch variants
+# start from the textbook orders (our defaults until then), as the records made before did.
 VARIANTS = {
     "ours": {},
-    "relu": {"activation": "relu"},  # the default before 2026-12-17
-    "swish": {"activation": "swish"},
-    "normalize_first": {"normalize_first": True},
-    "gae_per_minibatch": {"gae_per_minibatch": True},
-    "brax_advantage": {"advantage": "brax"},
-    "swish_normalize_first": {"activation": "swish", "normalize_first": True},
+    "textbook": TEXTBOOK,  # the default before 2026-12-21 (the H200 A/B of that day: ppo.py's docstring)
+    "relu": {**TEXTBOOK, "activation": "relu"},  # the default before 2026-12-17
+    "swish": TEXTBOOK,
+    "normalize_first": {**TEXTBOOK, "normalize_first": True},
+    "gae_per_minibatch": {**TEXTBOOK, "gae_per_minibatch": True},
+    "brax_advantage": {**TEXTBOOK, "advantage": "brax"},
+    "swish_normalize_first": {**TEXTBOOK, "normalize_first": True},
     "brax_all": BRAX,
 }
-# Without "swish" and "swish_normalize_first": since swish became the default they are the same
-# runs as "ours" and "normalize_first" (kept by name for the records made before).
-DEFAULT_VARIANTS = ["ours", "relu", "normalize_first", "gae_per_minibatch", "brax_advantage", "brax_all"]
-
+# Without "swish", "swish_normalize_first" and "brax_all": the same runs as "textbook",
+# "normalize_first" and "ours" (kept by name for the records made before).
+DEFAULT_VARIANTS = ["ours", "textbook", "normalize_first", "gae_per_minibatch", "brax_advantage"]
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

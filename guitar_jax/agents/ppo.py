@@ -8,25 +8,26 @@
 One `step` collects `num_unrolls` consecutive unrolls of `unroll_length` steps over the
 B = venv.num_envs envs (Brax collects batch_size * num_minibatches / num_envs unrolls per
 training step; the defaults reproduce its Ant setting), relabels the rewards with reward_fn if one
-is given, computes GAE per unroll, runs `num_updates_per_batch` epochs over
-`num_minibatches` shuffled minibatches of transitions, and then adds the batch to the observation
-statistics, all inside one jitted function.
+is given, adds the batch to the observation statistics, and runs `num_updates_per_batch` epochs
+over `num_minibatches` shuffled minibatches of whole unrolls, each computing its GAE, all inside
+one jitted function.
 
 Reward function: as in sac.py, `reward_fn(reward_params, obs [N,obs], action [N,act],
 next_obs [N,obs]) -> [N]` with the params in `state.reward_params`, applied to every rollout.
 
-Differences from Brax, on purpose: GAE is computed once per batch from the rollout's values (as
-PPO, SB3 and purejaxrl do) instead of again for every minibatch, so minibatches are drawn over
-single transitions; V of the true next observation is used at time-limit truncations (Brax
-zeroes those steps' advantages instead); and the normaliser is updated after the SGD epochs,
-not before, so the behaviour log-probabilities match the policy being optimised (in Brax's
-order the normaliser moves between acting and the first minibatch, so that ratio is not 1).
-The advantages are GAE's (Brax's: a one-step advantage on the lambda-returns). Each of these has
-a switch (normalize_first, gae_per_minibatch (minibatches are then whole unrolls, as Brax's),
-advantage), as has the networks' activation: swish, Brax's, by default. benchmarks/ppo_variants.py
-found the activation to be what made our PPO learn slower than Brax's ppo.train (with ReLU;
-pointmass and Ant on CPU, 2026-12-17: benchmarks/results/ppo_variants-*); the three orders
-changed less.
+Brax's orders are the defaults: the batch enters the observation statistics before the SGD
+epochs (normalize_first), GAE is recomputed in every minibatch of whole unrolls with the current
+value net (gae_per_minibatch), and the advantage is Brax's one-step advantage on the
+lambda-returns (advantage="brax"). With them our PPO learnt Ant as Brax's ppo.train does (H200,
+2026-12-21, 20M env steps, 3 seeds: 3,113 / 1,995 / 3,014 against 1,836 / 1,898 / 1,147 with
+the textbook orders below: benchmarks/results/ppo_variants-ant-gpu-h200-2026-12-21*; Brax's own,
+H100, the same day, at 19.7M: 2,176 / 2,469, and 3,021 at 18.4M).
+The switches give the textbook orders (PPO, SB3, purejaxrl): normalize_first=False updates the
+statistics after SGD, so the first minibatch's ratio is exactly 1; gae_per_minibatch=False
+computes GAE once per batch from the rollout's values, minibatches then being single
+transitions; advantage="gae". One departure stays: V of the true next observation is used at
+time-limit truncations (Brax zeroes those steps' advantages). The networks' activation is swish,
+Brax's (ReLU learnt pointmass and Ant clearly slower: benchmarks/ppo_variants.py, CPU, 2026-12-17).
 """
 
 import dataclasses
@@ -77,14 +78,14 @@ class PPOConfig:
     # Hidden activation of both networks. Swish, as Brax's PPO: with ReLU our PPO learnt pointmass
     # and Ant clearly slower (benchmarks/ppo_variants.py on CPU, 2026-12-17).
     activation: str = "swish"
-    # Brax's orders, for comparison with its ppo.train (module docstring): the batch enters the
-    # observation statistics before the SGD epochs, and GAE is recomputed in every minibatch with
-    # the current value net, minibatches being whole unrolls.
-    normalize_first: bool = False
-    gae_per_minibatch: bool = False
-    # "gae": A = GAE(lambda); "brax": Brax's one-step advantage on the lambda-returns
-    # (losses.lambda_return_advantage). The value targets are the lambda-returns either way.
-    advantage: str = "gae"
+    # Brax's orders (module docstring): the batch enters the observation statistics before the SGD
+    # epochs, and GAE is recomputed in every minibatch with the current value net, minibatches
+    # being whole unrolls (num_minibatches must then divide num_unrolls * num_envs).
+    normalize_first: bool = True
+    gae_per_minibatch: bool = True
+    # "brax": Brax's one-step advantage on the lambda-returns (losses.lambda_return_advantage);
+    # "gae": A = GAE(lambda). The value targets are the lambda-returns either way.
+    advantage: str = "brax"
 
     def validate(self) -> None:
         for name in ("unroll_length", "num_unrolls", "num_minibatches", "num_updates_per_batch", "total_env_steps"):
@@ -250,23 +251,36 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         return env_state, data, episode_metrics(dones, rets, lens)
 
     def minibatch_gae(value_params, normalizer, mb):
-        """Brax's order: (advantage, target) of minibatch `mb` of whole unrolls ([M, T, ...]) from
-        the current value net, flattened to [M * T] with the rest of mb."""
-        v = lambda x: value_net.apply(value_params, running_statistics.normalize(x, normalizer))
+        """Brax's order: (V(s) with gradients, dict of flat [M * T] rows with advantage and target)
+        for minibatch `mb` of whole unrolls ([M, T, ...]), GAE from the current value net.
+
+        One forward over the T observations and the unroll's last next observation gives every
+        V(s'_t): V(s_{t+1}) inside the unroll (where s'_t = s_{t+1}, or a termination zeroes the
+        term) and the bootstrap at its end; at a time-limit truncation inside it, V(s'_t) comes
+        from the rollout's value net (mb["truncation_value"], rare), so no second forward runs.
+        """
+        obs_ext = jnp.concatenate([mb["obs"], mb["last_next_obs"][:, None]], axis=1)  # [M, T + 1, obs]
+        v_ext = value_net.apply(value_params, running_statistics.normalize(obs_ext, normalizer))
+        v_fixed = jax.lax.stop_gradient(v_ext)
+        truncated = mb["done"] * mb["discount"] > 0  # ended by the time limit, not a termination
+        next_values = jnp.where(truncated, mb["truncation_value"], v_fixed[:, 1:])
         gae_mt = jax.vmap(advantage_fn, in_axes=(0, 0, 0, 0, 0, None, None))
-        adv, target = gae_mt(mb["reward"], v(mb["obs"]), v(mb["next_obs"]), mb["discount"], mb["done"],
+        adv, target = gae_mt(mb["reward"], v_fixed[:, :-1], next_values, mb["discount"], mb["done"],
                              cfg.gamma, cfg.gae_lambda)
         flat_mt = lambda x: x.reshape((-1,) + x.shape[2:])
         keep = ("obs", "raw_action", "log_prob")
-        return {**{k: flat_mt(mb[k]) for k in keep}, "advantage": flat_mt(adv), "target": flat_mt(target)}
+        rows = {**{k: flat_mt(mb[k]) for k in keep}, "advantage": flat_mt(adv), "target": flat_mt(target)}
+        return flat_mt(v_ext[:, :-1]), rows
 
     def loss_fn(params, normalizer, mb, key):
         """mb: dict of flat [M, ...] arrays (obs, raw_action, log_prob, advantage, target), or with
-        gae_per_minibatch of [M, T, ...] unrolls (obs, next_obs, raw_action, log_prob, reward,
-        discount, done)."""
+        gae_per_minibatch of [M, T, ...] unrolls (obs, raw_action, log_prob, reward, discount,
+        done, truncation_value) and last_next_obs [M, obs]."""
         net_params, value_params = params
         if cfg.gae_per_minibatch:
-            mb = minibatch_gae(value_params, normalizer, mb)
+            v, mb = minibatch_gae(value_params, normalizer, mb)
+        else:
+            v = value_net.apply(value_params, running_statistics.normalize(mb["obs"], normalizer))
         policy = PolicyParams(normalizer=normalizer, network=net_params)
         mean, log_std = network.distribution(policy, mb["obs"])
         log_prob = tanh_gaussian_log_prob(mb["raw_action"], mean, log_std)
@@ -274,7 +288,6 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         if cfg.normalize_advantages:
             adv = losses.normalize_advantages(adv)
         pi_loss = jnp.mean(jax.vmap(losses.ppo_clip_loss, in_axes=(0, 0, 0, None))(log_prob, mb["log_prob"], adv, cfg.clip_epsilon))
-        v = value_net.apply(value_params, running_statistics.normalize(mb["obs"], normalizer))
         v_loss = 0.5 * cfg.vf_coef * jnp.mean(jnp.square(v - mb["target"]))
         entropy = jnp.mean(tanh_gaussian_entropy(mean, log_std, key))
         total = pi_loss + v_loss - cfg.entropy_cost * entropy
@@ -285,6 +298,7 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
             "train/entropy": entropy,
             "train/clip_fraction": jnp.mean(jnp.abs(ratio - 1.0) > cfg.clip_epsilon),
             "train/approx_kl": jnp.mean(mb["log_prob"] - log_prob),
+            "train/value": jnp.mean(v),
         }
 
     def step(state: PPOState) -> tuple[PPOState, dict]:
@@ -307,14 +321,17 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         if cfg.normalize_first and cfg.normalize_observations:
             normalizer = running_statistics.update(normalizer, data.obs)
         norm = lambda x: running_statistics.normalize(x, normalizer)
-        values = value_net.apply(state.value, norm(data.obs))
         if cfg.gae_per_minibatch:  # whole unrolls [U * B, T, ...]; GAE inside every minibatch
             seq = lambda x: jnp.swapaxes(x, 1, 2).reshape((sequences, cfg.unroll_length) + x.shape[3:])
-            sgd_data = {"obs": seq(data.obs), "next_obs": seq(data.next_obs), "raw_action": seq(data.raw_action),
-                        "log_prob": seq(data.log_prob), "reward": seq(reward), "discount": seq(data.discount),
-                        "done": seq(data.done)}
+            # V(s') at time-limit truncations (see minibatch_gae), from the rollout's value net.
+            truncation_value = value_net.apply(state.value, norm(data.next_obs)) * data.done * data.discount
+            sgd_data = {"obs": seq(data.obs), "last_next_obs": seq(data.next_obs)[:, -1],
+                        "raw_action": seq(data.raw_action), "log_prob": seq(data.log_prob), "reward": seq(reward),
+                        "discount": seq(data.discount), "done": seq(data.done),
+                        "truncation_value": seq(truncation_value)}
             rows, per_mb = sequences, sequences // cfg.num_minibatches
         else:
+            values = value_net.apply(state.value, norm(data.obs))
             next_values = value_net.apply(state.value, norm(data.next_obs))
             # GAE over the time axis (1) of every (unroll, env) pair.
             gae_tb = jax.vmap(advantage_fn, in_axes=(1, 1, 1, 1, 1, None, None), out_axes=1)  # over envs: [T, B]
@@ -346,8 +363,7 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         if cfg.normalize_observations and not cfg.normalize_first:
             normalizer = running_statistics.update(normalizer, data.obs)
         env_steps = state.env_steps + batch
-        metrics = {**metrics, **ep_metrics, "train/env_steps": env_steps, "train/reward": jnp.mean(reward),
-                   "train/value": jnp.mean(values)}
+        metrics = {**metrics, **ep_metrics, "train/env_steps": env_steps, "train/reward": jnp.mean(reward)}
         if tail_envs:
             tail = lambda x: x[:, :, num_envs - tail_envs:].reshape((-1,) + x.shape[3:])
             metrics.update({"tail/obs": tail(data.obs), "tail/action": tail(jnp.tanh(data.raw_action))})
