@@ -10,6 +10,8 @@ from guitar_jax.envs.wrapper import TrainEnv
 from guitar_jax.resets import ModelMismatchError, ResetBuffer
 
 ENV = "pointmass"  # H = 100
+# TrainEnv's two ways to auto-reset (its docstring); the tests of auto-resets run both.
+RESET_MODES = pytest.mark.parametrize("mode", ["chunks", "pool"])
 
 
 @pytest.fixture(scope="module")
@@ -40,9 +42,10 @@ def test_buffer_resets_come_back_exactly(env, buffer):
     assert len({tuple(q) for q in qpos}) > 3  # rows are drawn, not one repeated
 
 
-def test_horizon_after_reset_to_t(env, buffer):
+@RESET_MODES
+def test_horizon_after_reset_to_t(env, buffer, mode):
     """A reset to step t leaves H - t steps: the episode truncates exactly then, and restarts."""
-    venv = TrainEnv(env, num_envs=16, resets=buffer, alpha=1.0)
+    venv = TrainEnv(env, num_envs=16, resets=buffer, alpha=1.0, reset_mode=mode)
     s = jax.jit(venv.reset)(jax.random.key(1))
     step = jax.jit(venv.step)
     H = env.episode_length
@@ -68,8 +71,33 @@ def test_alpha_zero_resets_to_start_and_alpha_mixes(env, buffer):
     assert abs(in_buffer.mean() - 0.5) < 4 * np.sqrt(0.25 / 2000)
 
 
-def test_transition_next_obs_is_pre_reset(env, buffer):
-    venv = TrainEnv(env, 8, buffer, alpha=1.0)
+@RESET_MODES
+def test_auto_resets_draw_afresh_from_the_mix(env, buffer, mode):
+    """Episodes of one step: every step resets all 2,000 envs, each to a fresh draw (a buffer row
+    with probability alpha, t from the buffer; else a start state at t = 0), never the previous one."""
+    venv = TrainEnv(env, 2000, buffer, alpha=0.5, episode_length=1, reset_mode=mode)
+    step = jax.jit(venv.step)
+    s = jax.jit(venv.reset)(jax.random.key(4))
+    rows = np.asarray(buffer.qpos)
+    before = np.asarray(s.pipeline_state.qpos)
+    for _ in range(3):
+        s = step(s, jnp.zeros((2000, 2)))
+        assert np.all(np.asarray(s.done) == 1.0)
+        qpos, t = np.asarray(s.pipeline_state.qpos), np.asarray(s.info["t"])
+        match = (qpos[:, None, :] == rows[None]).all(-1)
+        in_buffer = match.any(-1)
+        assert abs(in_buffer.mean() - 0.5) < 4 * np.sqrt(0.25 / 2000)
+        np.testing.assert_array_equal(t[in_buffer], np.asarray(buffer.t)[match[in_buffer].argmax(-1)])
+        assert np.all(t[~in_buffer] == 0)
+        starts = ~in_buffer & ~(before[:, None, :] == rows[None]).all(-1).any(-1)
+        assert not np.any(np.all(qpos[starts] == before[starts], axis=1))  # start states are drawn again
+        before = qpos
+    assert step._cache_size() == 1
+
+
+@RESET_MODES
+def test_transition_next_obs_is_pre_reset(env, buffer, mode):
+    venv = TrainEnv(env, 8, buffer, alpha=1.0, reset_mode=mode)
     s = jax.jit(venv.reset)(jax.random.key(2))
     step = jax.jit(venv.step)
     for _ in range(12):
@@ -132,6 +160,8 @@ def test_bad_wrapper_arguments(env, buffer):
         TrainEnv(env, 4, None, alpha=0.5)
     with pytest.raises(ValueError, match="num_envs"):
         TrainEnv(env, 0)
+    with pytest.raises(ValueError, match="reset_mode must be one of auto, chunks, pool, got 'lazy'"):
+        TrainEnv(env, 4, reset_mode="lazy")
 
 
 def test_bc_rollin_buffer_on_a_goal_free_env():
@@ -157,10 +187,11 @@ def test_bc_rollin_buffer_on_a_goal_free_env():
         assert gap.min() < 1e-6 and int(buf.t[gap.argmin()]) == int(s.info["t"][b]), (b, gap.min())
 
 
-def test_start_only_envs_never_reset_from_the_buffer(env, buffer):
+@RESET_MODES
+def test_start_only_envs_never_reset_from_the_buffer(env, buffer, mode):
     """The last `start_only` envs reset to the start distribution, at reset and at auto-reset
     (alpha = 1 sends every other env to the buffer)."""
-    venv = TrainEnv(env, 16, buffer, alpha=1.0, start_only=4)
+    venv = TrainEnv(env, 16, buffer, alpha=1.0, start_only=4, reset_mode=mode)
     s = jax.jit(venv.reset)(jax.random.key(5))
     in_buffer = lambda s: (np.asarray(s.pipeline_state.qpos)[:, None, :] == np.asarray(buffer.qpos)[None]).all(-1).any(-1)
     assert in_buffer(s)[:12].all() and not in_buffer(s)[12:].any()

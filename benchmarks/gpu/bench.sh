@@ -7,13 +7,14 @@
 #   ppo_loop:     GUITAR loop with PPO on ant at 4096, 8192 and 16384 envs (issue 6's 1M env steps/s
 #                 goal; guitar_ppo.py separates PPO calls from the learner-episode + disc overhead)
 #   vs_brax_ppo:  ours vs Brax ppo.train on our Ant, 3 seeds, same budget (issue 3's GPU comparison)
-#   env_wrappers: env steps/s of our TrainEnv vs Brax's training wrappers (episode limit + auto-reset by
-#                 jnp.where to the first state) on the same MjxEnv and raw MJX, ${ENV_BATCH:-4096} envs
+#   env_wrappers: env steps/s of our TrainEnv (each of ${RESET_MODES:-chunks pool}) vs Brax's training wrappers
+#                 (episode limit + auto-reset by jnp.where to the first state) on the same MjxEnv and raw MJX,
+#                 ${ENV_BATCH:-4096} envs
 #   latency:      the learner episodes' latency (benchmarks/learner_latency.py) under XLA settings, one
 #                 process each: default, command buffers over while loops / conditionals (CUDA graphs)
 #   ppo_variants: our PPO on Ant with each of Brax's orders / activation switched on (ppo_variants.py),
-#                 ${PPO_STEPS:-20M} env steps, ${SEEDS:-2} seeds, seeds outermost, ${VARIANTS} (default: all but relu, the old
-#                 default, whose H100 curve vs_brax_ppo-gpu-h100-2026-12-15-20M.log has; ours is swish now)
+#                 ${PPO_STEPS:-20M} env steps, ${SEEDS:-2} seeds, seeds outermost, ${VARIANTS} (default: ours = Brax's orders, textbook = the default
+#                 before 2026-12-21, and each single order on top of textbook)
 #   ttt:          wall-clock of GUITAR (PPO, 4096 envs) to 90% of pi* on ant_long_legs (needs the
 #                 shipped ant and ant_long_legs policies); ${TTT_STEPS} env steps (default 300M: ~190 s of
 #                 training at the rollout source's 1.6M env steps/s on an H100, 2026-12-15, plus compile,
@@ -42,13 +43,14 @@ case $what in
   # ${PPO_STEPS}: 40M by default, so that 2 x 3 runs and their compiles fit one 600 s call.
   vs_brax_ppo) cmd=(python3 -u benchmarks/vs_brax.py --algos ppo --ppo-steps "${PPO_STEPS:-40000000}" --out "$OUT/results/vs_brax") ;;
   # our TrainEnv against Brax's training wrappers on the same MjxEnv (the lead for issue 3's PPO speed gap)
-  env_wrappers) cmd=(python3 -u benchmarks/env_throughput.py --envs ant humanoid --batch "${ENV_BATCH:-4096}" --steps 100 --brax) ;;
+  env_wrappers) cmd=(python3 -u benchmarks/env_throughput.py --envs ant humanoid --batch "${ENV_BATCH:-4096}" --steps 100 --brax
+                    --reset-modes ${RESET_MODES:-chunks pool}) ;;
   latency) cmd=(bash -c 'f=$OUT/results/learner_latency.jsonl; b=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN
       python3 -u benchmarks/learner_latency.py --label default --out $f
       XLA_FLAGS="--xla_gpu_enable_command_buffer=$b,WHILE,CONDITIONAL" python3 -u benchmarks/learner_latency.py --label cmdbuf_while --out $f
       XLA_FLAGS="--xla_gpu_enable_command_buffer=$b,WHILE,CONDITIONAL --xla_gpu_graph_min_graph_size=1" python3 -u benchmarks/learner_latency.py --label cmdbuf_while_min1 --out $f') ;;
   ppo_variants) cmd=(python3 -u benchmarks/ppo_variants.py --steps "${PPO_STEPS:-20000000}" --seeds "${SEEDS:-2}"
-                    --variants ${VARIANTS:-ours brax_all normalize_first brax_advantage gae_per_minibatch} --out "$OUT/results/ppo_variants") ;;
+                    --variants ${VARIANTS:-ours textbook normalize_first brax_advantage gae_per_minibatch} --out "$OUT/results/ppo_variants") ;;
   # ${LEARNER}: the learner samples' source (default rollout: the episodes cost 1.7 s per update on an H100).
   ttt) cmd=(python3 -u benchmarks/time_to_target.py --frac 0.9 -- --env ant_long_legs --algo guitar --preset paper
             --set solver=ppo --set num_envs=4096 --set disc_every=1000000 --set eval_every=5000000

@@ -16,9 +16,21 @@ class TrainEnv:
     When an episode ends (termination, or `t >= episode_length`) the env resets: with probability
     `alpha` to a uniformly drawn `ResetBuffer` state (episode clock set to its t, so H - t steps
     remain), else to the env's start distribution. The last `start_only` envs always reset to the
-    start distribution (the IRL loop's learner samples ride in a PPO batch there). Resets go
-    through `jax.vmap(env.reset_to)` under one `lax.cond`, so steps where no episode ends pay
-    nothing for them.
+    start distribution (the IRL loop's learner samples ride in a PPO batch there). Every reset is
+    a fresh draw through `jax.vmap(env.reset_to)`, in one of two ways (`reset_mode`):
+
+    - "chunks": on a step where episodes end (one `lax.cond`), the done envs are reset in chunks
+      of B/16 (`_auto_reset`): the cost follows how many ended. Best on a CPU, where a reset's
+      cost is its envs' work.
+    - "pool": every env holds a pending reset state, drawn ahead, and takes it with a `jnp.where`
+      when its episode ends (as cheap as Brax's reset to the first state); the pending states are
+      drawn again, all B in one batch, on the first step where an env would need its pending
+      state a second time. Best on a GPU, where a batch of B resets costs about what a chunk
+      does, and the chunks' loop, gathers and scatters cost more than the physics they save.
+    - "auto" (default): "chunks" on a CPU, "pool" on a GPU or TPU.
+
+    Both give every reset an independent draw of the same distribution, so results agree in
+    distribution, not bit for bit.
 
     `terminations=False` ignores the task's termination (a fall, a maze's success): episodes then
     end only at the time limit, a fixed horizon (the IRL learner's with Config.learner_terminations
@@ -26,11 +38,16 @@ class TrainEnv:
 
     Extra `info` per env: `rng` (reset key), `truncation` (1.0 when the time limit ended it),
     `last_obs` (this step's next obs, before auto-reset), `episode_return` / `episode_length`
-    (of the running episode; on a `done` step, those of the episode that just ended).
+    (of the running episode; on a `done` step, those of the episode that just ended); with
+    reset_mode "pool" also `reset_pending` (the pending reset states: pipeline_state, obs, info)
+    and `reset_pending_used` (bool: the env has taken its pending state since it was drawn).
     """
 
+    RESET_MODES = ("auto", "chunks", "pool")
+
     def __init__(self, env: MjxEnv, num_envs: int, resets: ResetBuffer | None = None, alpha: float = 0.0,
-                 episode_length: int | None = None, start_only: int = 0, terminations: bool = True):
+                 episode_length: int | None = None, start_only: int = 0, terminations: bool = True,
+                 reset_mode: str = "auto"):
         if num_envs <= 0:
             raise ValueError(f"num_envs must be > 0, got {num_envs}")
         if not 0 <= start_only <= num_envs:
@@ -39,8 +56,13 @@ class TrainEnv:
             raise ValueError(f"alpha (probability of a reset-buffer reset) must lie in [0, 1], got {alpha}")
         if alpha > 0 and resets is None:
             raise ValueError(f"alpha={alpha} needs a ResetBuffer (resets=...); pass resets or alpha=0")
+        if reset_mode not in self.RESET_MODES:
+            raise ValueError(f"reset_mode must be one of {', '.join(self.RESET_MODES)}, got {reset_mode!r}")
         if resets is not None:
             resets.check(env)
+        if reset_mode == "auto":
+            reset_mode = "chunks" if jax.default_backend() == "cpu" else "pool"
+        self.reset_mode = reset_mode
         self.env = env
         self.num_envs = num_envs
         self.resets = resets
@@ -87,7 +109,13 @@ class TrainEnv:
         keys = jax.random.split(rng, self.num_envs)
         reset_keys, carry_keys = jax.vmap(jax.random.split, out_axes=1)(keys)
         allowed = self._buffer_allowed(jnp.arange(self.num_envs))
-        return self._with_wrapper_info(jax.vmap(self._reset_one)(reset_keys, allowed), carry_keys)
+        state = self._with_wrapper_info(jax.vmap(self._reset_one)(reset_keys, allowed), carry_keys)
+        if self.reset_mode == "pool":
+            used = jnp.ones((self.num_envs,), bool)  # nothing pending yet: draw it now
+            pending, used, carry = self._draw_pending(None, used, state.info["rng"])
+            state = state.replace(info={**state.info, "rng": carry, "reset_pending": pending,
+                                        "reset_pending_used": used})
+        return state
 
     def step(self, state: State, action: jax.Array) -> State:
         """One step of every env. action: [B, act]."""
@@ -101,13 +129,40 @@ class TrainEnv:
         new_info = {**stepped.info, "rng": info["rng"], "truncation": truncation, "last_obs": stepped.obs,
                     "episode_return": jnp.where(fresh, 0.0, info["episode_return"]) + stepped.reward,
                     "episode_length": jnp.where(fresh, 0, info["episode_length"]) + 1}
+        if self.reset_mode == "pool":
+            new_info.update({k: info[k] for k in ("reset_pending", "reset_pending_used")})
+            return self._take_pending(stepped.replace(done=done, info=new_info))
         stepped = stepped.replace(done=done, info=new_info)
         return jax.lax.cond(jnp.any(done > 0), self._auto_reset, lambda s: s, stepped)
 
     @staticmethod
     def _env_keys(info: dict) -> list[str]:
-        wrapper = {"rng", "truncation", "last_obs", "episode_return", "episode_length"}
+        wrapper = {"rng", "truncation", "last_obs", "episode_return", "episode_length", "reset_pending",
+                   "reset_pending_used"}
         return [k for k in info if k not in wrapper]
+
+    def _draw_pending(self, pending: dict | None, used: jax.Array, rng: jax.Array):
+        """(pending, used, rng) with fresh reset states for the `used` envs (all B are drawn:
+        on a GPU one batch costs about what a few envs do), the others' pending states kept."""
+        reset_keys, carry_keys = jax.vmap(jax.random.split, out_axes=1)(rng)
+        fresh = jax.vmap(self._reset_one)(reset_keys, self._buffer_allowed(jnp.arange(self.num_envs)))
+        fresh = {"pipeline_state": fresh.pipeline_state, "obs": fresh.obs, "info": fresh.info}
+        if pending is not None:
+            fresh = jax.tree.map(lambda new, old: _where_rows(used, new, old), fresh, pending)
+        return fresh, jnp.zeros_like(used), carry_keys
+
+    def _take_pending(self, state: State) -> State:
+        """Done envs take their pending reset state (drawn again first if one was taken already)."""
+        info, done = state.info, state.done > 0
+        env_keys = self._env_keys(info)
+        pending, used, rng = jax.lax.cond(
+            jnp.any(done & info["reset_pending_used"]), self._draw_pending, lambda p, u, r: (p, u, r),
+            info["reset_pending"], info["reset_pending_used"], info["rng"])
+        pick = lambda new, old: _where_rows(done, new, old)
+        ps = jax.tree.map(pick, pending["pipeline_state"], state.pipeline_state)
+        env_info = jax.tree.map(pick, pending["info"], {k: info[k] for k in env_keys})
+        info = {**info, **env_info, "rng": rng, "reset_pending": pending, "reset_pending_used": used | done}
+        return state.replace(pipeline_state=ps, obs=pick(pending["obs"], state.obs), info=info)
 
     def _auto_reset(self, state: State) -> State:
         """Resets the done envs in chunks of `reset_chunk`, so the cost follows how many ended.
@@ -150,3 +205,8 @@ class TrainEnv:
             next_obs=state.info["last_obs"],
             truncation=state.info["truncation"],
         )
+
+
+def _where_rows(mask: jax.Array, new: jax.Array, old: jax.Array) -> jax.Array:
+    """Row b of `new` where mask[b], else of `old` (leaves [B, ...], mask [B])."""
+    return jnp.where(mask.reshape(mask.shape + (1,) * (old.ndim - 1)), new, old)
