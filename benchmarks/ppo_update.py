@@ -2,15 +2,18 @@
 
 `ppo.make` runs unchanged on a null env (the TrainEnv interface, with next obs a cheap function
 of obs and action), so one timed `agent.step` is ppo.py's own update: the policy forward of the
-rollout, GAE from the value net over the batch, `num_updates_per_batch` epochs of
-`num_minibatches` gradient steps of its loss, and the normaliser update, with next to no env cost.
+rollout, the normaliser update, `num_updates_per_batch` epochs of `num_minibatches` gradient steps
+of its loss (each computing its minibatch's GAE, Brax's order and the default), with next to no
+env cost. `--orders brax textbook` times the defaults and the textbook orders (GAE once per batch)
+in alternation.
 
-    python benchmarks/ppo_update.py [--envs 256] [--rounds 3]
+    python benchmarks/ppo_update.py [--envs 256] [--rounds 3] [--orders brax textbook]
 
 FLOPs: matmul FLOPs from the layer sizes (forward 1x, backward with weight grads 2x) of the
-policy and value nets on each minibatch, plus the batch-wide forwards of a step (rollout policy,
-V(s) and V(s')); and XLA's cost analysis of the compiled step, which counts a while-loop body
-(the minibatch scan) once.
+policy and value nets on each minibatch (Brax's order: plus V of each unroll's last next obs),
+plus the batch-wide forwards of a step (rollout policy; V(s') for truncations, or with the
+textbook order V(s) and V(s')); and XLA's cost analysis of the compiled step, which counts a
+while-loop body (the minibatch scan) once.
 """
 
 import argparse
@@ -52,6 +55,9 @@ class NullEnv:
                           next_obs=state.info["last_obs"], truncation=zero)
 
 
+ORDERS = {"brax": {}, "textbook": {"normalize_first": False, "gae_per_minibatch": False, "advantage": "gae"}}
+
+
 def mlp_macs(sizes) -> int:
     return sum(a * b for a, b in zip(sizes[:-1], sizes[1:]))
 
@@ -63,8 +69,11 @@ def analytic_flops(cfg: ppo.PPOConfig, num_envs: int, obs: int, act: int) -> dic
     p = mlp_macs([obs, *cfg.policy_hidden, 2 * act])
     v = mlp_macs([obs, *cfg.value_hidden, 1])
     per_minibatch = 2 * mb * 3 * (p + v)
+    if cfg.gae_per_minibatch:  # V of the last next obs of each of the minibatch's unrolls
+        per_minibatch += 2 * (mb // cfg.unroll_length) * v
     updates = cfg.num_updates_per_batch * cfg.num_minibatches
-    step = updates * per_minibatch + 2 * batch * p + 2 * 2 * batch * v
+    batch_value_forwards = 1 if cfg.gae_per_minibatch else 2
+    step = updates * per_minibatch + 2 * batch * p + 2 * batch_value_forwards * batch * v
     return {"batch": batch, "minibatch": mb, "updates_per_step": updates,
             "flop_per_minibatch_update": per_minibatch, "flop_per_step": step}
 
@@ -91,19 +100,23 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--envs", type=int, default=256)
     p.add_argument("--rounds", type=int, default=3)
+    p.add_argument("--orders", nargs="+", default=["brax"], choices=list(ORDERS),
+                   help="brax: the defaults (GAE in every minibatch); textbook: GAE once per batch")
     args = p.parse_args(argv)
-    cfg = ppo.PPOConfig()
-    fn, state, info = make(cfg, args.envs)
-    state = fn(state)
-    jax.block_until_ready(state)
-    best = float("inf")
-    for _ in range(args.rounds):
-        t0 = time.perf_counter()
-        state = fn(state)
-        jax.block_until_ready(state)
-        best = min(best, time.perf_counter() - t0)
-    print({**info, "step_s": best, "minibatch_updates_per_s": info["updates_per_step"] / best,
-           "gflop_per_s": info["flop_per_step"] / best / 1e9})
+    runs = {}
+    for name in args.orders:
+        fn, state, info = make(ppo.PPOConfig(**ORDERS[name]), args.envs)
+        runs[name] = [fn, fn(state), info, float("inf")]
+    for _ in range(args.rounds):  # in alternation, so that a noisy host hits every order alike
+        for run in runs.values():
+            jax.block_until_ready(run[1])
+            t0 = time.perf_counter()
+            run[1] = run[0](run[1])
+            jax.block_until_ready(run[1])
+            run[3] = min(run[3], time.perf_counter() - t0)
+    for name, (_, _, info, best) in runs.items():
+        print({"orders": name, **info, "step_s": best, "minibatch_updates_per_s": info["updates_per_step"] / best,
+               "gflop_per_s": info["flop_per_step"] / best / 1e9})
 
 
 if __name__ == "__main__":

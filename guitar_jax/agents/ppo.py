@@ -254,23 +254,25 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         """Brax's order: (V(s) with gradients, dict of flat [M * T] rows with advantage and target)
         for minibatch `mb` of whole unrolls ([M, T, ...]), GAE from the current value net.
 
-        One forward over the T observations and the unroll's last next observation gives every
-        V(s'_t): V(s_{t+1}) inside the unroll (where s'_t = s_{t+1}, or a termination zeroes the
-        term) and the bootstrap at its end; at a time-limit truncation inside it, V(s'_t) comes
-        from the rollout's value net (mb["truncation_value"], rare), so no second forward runs.
+        V(s'_t) is V(s_{t+1}) inside the unroll (where s'_t = s_{t+1}, or a termination zeroes the
+        term), and V of the unroll's last next observation (a forward without gradients: the
+        backward pass covers the T observations only) at its end; at a time-limit truncation inside
+        it, V(s'_t) comes from the rollout's value net (mb["truncation_value"], rare), so no second
+        forward over all next observations runs.
         """
-        obs_ext = jnp.concatenate([mb["obs"], mb["last_next_obs"][:, None]], axis=1)  # [M, T + 1, obs]
-        v_ext = value_net.apply(value_params, running_statistics.normalize(obs_ext, normalizer))
-        v_fixed = jax.lax.stop_gradient(v_ext)
+        normalize = lambda x: running_statistics.normalize(x, normalizer)
+        v = value_net.apply(value_params, normalize(mb["obs"]))  # [M, T]
+        v_fixed = jax.lax.stop_gradient(v)
+        bootstrap = jax.lax.stop_gradient(value_net.apply(value_params, normalize(mb["last_next_obs"])))  # [M]
         truncated = mb["done"] * mb["discount"] > 0  # ended by the time limit, not a termination
-        next_values = jnp.where(truncated, mb["truncation_value"], v_fixed[:, 1:])
+        next_values = jnp.where(truncated, mb["truncation_value"],
+                                jnp.concatenate([v_fixed[:, 1:], bootstrap[:, None]], axis=1))
         gae_mt = jax.vmap(advantage_fn, in_axes=(0, 0, 0, 0, 0, None, None))
-        adv, target = gae_mt(mb["reward"], v_fixed[:, :-1], next_values, mb["discount"], mb["done"],
-                             cfg.gamma, cfg.gae_lambda)
+        adv, target = gae_mt(mb["reward"], v_fixed, next_values, mb["discount"], mb["done"], cfg.gamma, cfg.gae_lambda)
         flat_mt = lambda x: x.reshape((-1,) + x.shape[2:])
         keep = ("obs", "raw_action", "log_prob")
         rows = {**{k: flat_mt(mb[k]) for k in keep}, "advantage": flat_mt(adv), "target": flat_mt(target)}
-        return flat_mt(v_ext[:, :-1]), rows
+        return flat_mt(v), rows
 
     def loss_fn(params, normalizer, mb, key):
         """mb: dict of flat [M, ...] arrays (obs, raw_action, log_prob, advantage, target), or with
