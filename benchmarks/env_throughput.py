@@ -11,12 +11,12 @@ Brax's ppo.train / sac.train run it, from the same episode clocks: what our auto
 draw from the reset distribution through `mjx.forward`, in chunks, only on steps where an episode
 ends) costs against Brax's (a select over the whole state on every step, no new start states).
 
---reset-modes times TrainEnv with each of its auto-reset modes ("chunks": fresh draws in chunks on
+--auto-resets times TrainEnv with each of its auto-reset modes ("chunks": fresh draws in chunks on
 steps where episodes end; "pool": pending draws taken with jnp.where; "auto": chunks on a CPU, pool
 on a GPU), in alternation with the rest; one table row per mode.
 
     python benchmarks/env_throughput.py [--envs ant humanoid] [--batch 256] [--steps 100] [--brax]
-        [--reset-modes chunks pool]
+        [--auto-resets chunks pool]
 """
 
 import argparse
@@ -88,15 +88,15 @@ def brax_wrapped(env, batch: int, steps: int, clocks):
 
 
 def measure(name: str, batch: int, steps: int, alpha: float = 0.5, brax: bool = False,
-            reset_modes: tuple[str, ...] = ("auto",)) -> list[dict]:
-    """One row per reset mode (the raw and Brax timings shared)."""
+            auto_resets: tuple[str, ...] = ("auto",)) -> list[dict]:
+    """One row per auto-reset mode (the raw and Brax timings shared)."""
     env = gj.make_env(name)
     buffer = reset_buffer(env)
     substeps = steps * env.n_substeps
     raw = raw_rollout(env, batch, substeps)
     timed, venvs = {}, {}
-    for mode in reset_modes:
-        venv = venvs[mode] = TrainEnv(env, batch, buffer, alpha=alpha, reset_mode=mode)
+    for mode in auto_resets:
+        venv = venvs[mode] = TrainEnv(env, batch, buffer, alpha=alpha, auto_reset=mode)
         state = jax.jit(venv.reset)(jax.random.key(0))  # the same key: the same episode clocks in every mode
         timed[f"wrapped_{mode}"] = (lambda run, st: lambda: run(st, jax.random.key(1)))(wrapped_rollout(venv, steps), state)
     timed["raw"] = lambda: raw(state.pipeline_state, jax.random.key(1))
@@ -106,12 +106,12 @@ def measure(name: str, batch: int, steps: int, alpha: float = 0.5, brax: bool = 
     times = best_times(timed)
     raw_physics_sps = batch * substeps / times["raw"]
     rows = []
-    for mode in reset_modes:
+    for mode in auto_resets:
         t_wrapped = times[f"wrapped_{mode}"]
         wrapped_env_sps = batch * steps / t_wrapped
         out = {
             "env": name, "batch": batch, "env_steps": steps, "substeps": env.n_substeps, "alpha": alpha,
-            "reset_mode": mode, "resolved_reset_mode": venvs[mode].reset_mode,
+            "auto_reset": mode, "resolved_auto_reset": venvs[mode].auto_reset,
             "wrapped_env_steps_per_s": wrapped_env_sps,
             "wrapped_physics_steps_per_s": wrapped_env_sps * env.n_substeps,
             "raw_physics_steps_per_s": raw_physics_sps,
@@ -131,17 +131,17 @@ def main(argv=None):
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--steps", type=int, default=100, help="env steps per timed rollout")
     parser.add_argument("--brax", action="store_true", help="also time Brax's training wrappers on the same env")
-    parser.add_argument("--reset-modes", nargs="+", default=["auto"], choices=list(TrainEnv.RESET_MODES),
-                        help="TrainEnv reset modes to time (default: auto, TrainEnv's default)")
+    parser.add_argument("--auto-resets", nargs="+", default=["auto"], choices=list(TrainEnv.AUTO_RESETS),
+                        help="TrainEnv auto-reset modes to time (default: auto, TrainEnv's default)")
     args = parser.parse_args(argv)
     rows = [row for name in args.envs
-            for row in measure(name, args.batch, args.steps, brax=args.brax, reset_modes=tuple(args.reset_modes))]
+            for row in measure(name, args.batch, args.steps, brax=args.brax, auto_resets=tuple(args.auto_resets))]
     extra = " Brax-wrapped env steps/s | ours / Brax's |" if args.brax else ""
-    print(f"| env | batch | reset mode | wrapped env steps/s | raw MJX env steps/s | ratio (per substep) |{extra} machine |")
+    print(f"| env | batch | auto-reset | wrapped env steps/s | raw MJX env steps/s | ratio (per substep) |{extra} machine |")
     print("|---|---|---|---|---|---|" + ("---|---|" if args.brax else "") + "---|")
     for r in rows:
         cols = (f" {r['brax_wrapped_env_steps_per_s']:,.0f} | {r['ratio_vs_brax_wrappers']:.2f} |" if args.brax else "")
-        mode = r["reset_mode"] + (f" ({r['resolved_reset_mode']})" if r["reset_mode"] == "auto" else "")
+        mode = r["auto_reset"] + (f" ({r['resolved_auto_reset']})" if r["auto_reset"] == "auto" else "")
         print(f"| {r['env']} | {r['batch']} | {mode} | {r['wrapped_env_steps_per_s']:,.0f} | {r['raw_env_steps_per_s']:,.0f} "
               f"| {r['ratio']:.2f} |{cols} {machine()} |")
     command = "python benchmarks/env_throughput.py " + " ".join(argv if argv is not None else sys.argv[1:])

@@ -116,7 +116,7 @@ def row_env(p: Profile, ctx: dict) -> tuple[dict, list]:
     out, table = {}, []
     for name in p.env_names:
         print(f"[1] env throughput {name} B={p.env_batch}", flush=True)
-        mjx_res = env_throughput.measure(name, p.env_batch, p.env_steps)[0]  # one row: the default reset mode
+        mjx_res = env_throughput.measure(name, p.env_batch, p.env_steps)[0]  # one row: the default auto-reset
         native = native_rollout.measure(name, p.env_batch, p.env_steps * mjx_res["substeps"], threads=p.native_threads)
         out[name] = {"mjx": mjx_res, "native": native}
         w, r, n = mjx_res["wrapped_env_steps_per_s"], mjx_res["raw_env_steps_per_s"], native["native_env_steps_per_s"]

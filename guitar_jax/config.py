@@ -39,6 +39,11 @@ class Config:
     num_envs: int = 16  # parallel envs of the solver
     reset: str = "start"  # solver reset distribution: start | expert | offline | mix
     reset_mode: str = "state"  # state (set qpos/qvel) | bc_rollin (roll a BC policy in; no generative model)
+    # How the solver's envs reset when episodes end (TrainEnv's auto_reset): "chunks", "pool" or
+    # "auto": chunks on a CPU or with seeds > 1 (vmapped, a lax.cond runs both branches, and the
+    # pool would redraw every step), the pool on a GPU with one seed (0.96x Brax's wrappers' env
+    # steps/s against 0.87x with chunks, Ant, 4,096 envs, H200).
+    auto_reset: str = "auto"
     alpha: float = 0.5  # probability that a reset uses the reset distribution instead of the start
     expert_data: str = ""  # dataset setting of expert (s, a) (guitar_jax.data settings)
     offline_data: str = ""  # dataset setting of offline (s, a) from a realizable policy
@@ -91,6 +96,7 @@ class Config:
         _one_of("solver", self.solver, ("sac", "ppo"))
         _one_of("reset", self.reset, RESETS)
         _one_of("reset_mode", self.reset_mode, ("state", "bc_rollin"))
+        _one_of("auto_reset", self.auto_reset, ("auto", "chunks", "pool"))
         _one_of("learner_source", self.learner_source, ("episodes", "rollout"))
         _one_of("reward_shift", self.reward_shift, ("none", "learner_max"))
         if self.learner_source == "rollout" and self.solver != "ppo":

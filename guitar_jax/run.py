@@ -132,6 +132,15 @@ def check_finite(metrics: dict, params, first_iteration: int, ckpt_dir: Path) ->
         f"--set ppo.learning_rate=...) or the reward scale, then start a new run (or --resume to retry).")
 
 
+def over_seeds(fn, seeds: int):
+    """fn over states with a leading seed axis: jax.vmap(fn), or for one seed fn itself on the
+    squeezed state. Under vmap a lax.cond with a batched predicate runs both branches (TrainEnv's
+    auto-resets, SAC's learning_starts), so a single seed keeps its conds real."""
+    if seeds > 1:
+        return jax.vmap(fn)
+    return lambda s: jax.tree.map(lambda x: x[None], fn(jax.tree.map(lambda x: x[0], s)))
+
+
 @functools.lru_cache(maxsize=4)
 def _program(cfg: Config):
     """(experiment, algo, jitted init over seeds, jitted chunk of evaluations, jitted evaluator).
@@ -151,9 +160,11 @@ def _program(cfg: Config):
     init = jax.jit(jax.vmap(algo.init))
     evaluator = jax.jit(jax.vmap(make_evaluator(exp.env, algo.network, cfg.eval_episodes)))
 
+    step = over_seeds(algo.step, cfg.seeds)
+
     @jax.jit
     def chunk(states):
-        return jax.lax.scan(lambda s, _: jax.vmap(algo.step)(s), states, None, length=per_eval)
+        return jax.lax.scan(lambda s, _: step(s), states, None, length=per_eval)
 
     return exp, algo, init, chunk, evaluator, per_eval
 

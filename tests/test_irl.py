@@ -197,3 +197,21 @@ def test_reward_shift_pays_every_learner_sample_at_least_zero(pointmass_data):
     assert float(jnp.min(r)) >= 0.0
     with pytest.raises(ConfigError, match="reward_shift 'max' is unknown; valid values: none, learner_max"):
         small_config(reward_shift="max")
+
+
+def test_one_seed_steps_without_vmap_so_its_conds_stay_conds():
+    """run.over_seeds: with one seed the step runs on the squeezed state (a lax.cond stays a cond,
+    so TrainEnv's auto-reset branches run only when taken); with several it is jax.vmap, where the
+    batched predicate turns the cond into a select of both branches. Same values either way."""
+    def step(s):
+        return {"x": jax.lax.cond(s["x"][0] > 0, lambda x: x * 2.0, lambda x: x - 1.0, s["x"]), "n": s["n"] + 1}
+
+    states = {"x": jnp.array([[1.0, 2.0]]), "n": jnp.array([3])}
+    one, vmapped = run_lib.over_seeds(step, 1), jax.vmap(step)
+    for name, out in jax.device_get({"one": one(states), "vmap": vmapped(states)}).items():
+        np.testing.assert_array_equal(out["x"], [[2.0, 4.0]], err_msg=name)
+        np.testing.assert_array_equal(out["n"], [4], err_msg=name)
+    assert "cond" in str(jax.make_jaxpr(one)(states))
+    assert "cond" not in str(jax.make_jaxpr(run_lib.over_seeds(step, 2))(states))
+    with pytest.raises(ConfigError, match="auto_reset"):
+        small_config(auto_reset="lazy")

@@ -138,8 +138,8 @@ def test_brax_orders_match_textbook_where_they_must():
 def test_tail_envs_report_their_rollout():
     """tail_envs=L: "tail/obs" holds the rollout of the last L envs in [unroll, time, env] order,
     so its first L rows are those envs' observations before the step; actions lie in [-1, 1]."""
-    # (reset_mode "pool", the GPU default, here: its pending states ride in the scanned env state.)
-    venv = TrainEnv(gj.make_env("pointmass"), num_envs=8, start_only=3, reset_mode="pool")
+    # (auto_reset "pool", the GPU default, here: its pending states ride in the scanned env state.)
+    venv = TrainEnv(gj.make_env("pointmass"), num_envs=8, start_only=3, auto_reset="pool")
     cfg = ppo.PPOConfig(unroll_length=5, num_unrolls=2, num_minibatches=4, policy_hidden=(16,), value_hidden=(16,))
     agent = ppo.make(cfg, venv, tail_envs=3)
     state = jax.jit(agent.init)(jax.random.key(0))

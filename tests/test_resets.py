@@ -11,7 +11,7 @@ from guitar_jax.resets import ModelMismatchError, ResetBuffer
 
 ENV = "pointmass"  # H = 100
 # TrainEnv's two ways to auto-reset (its docstring); the tests of auto-resets run both.
-RESET_MODES = pytest.mark.parametrize("mode", ["chunks", "pool"])
+AUTO_RESETS = pytest.mark.parametrize("mode", ["chunks", "pool"])
 
 
 @pytest.fixture(scope="module")
@@ -42,10 +42,10 @@ def test_buffer_resets_come_back_exactly(env, buffer):
     assert len({tuple(q) for q in qpos}) > 3  # rows are drawn, not one repeated
 
 
-@RESET_MODES
+@AUTO_RESETS
 def test_horizon_after_reset_to_t(env, buffer, mode):
     """A reset to step t leaves H - t steps: the episode truncates exactly then, and restarts."""
-    venv = TrainEnv(env, num_envs=16, resets=buffer, alpha=1.0, reset_mode=mode)
+    venv = TrainEnv(env, num_envs=16, resets=buffer, alpha=1.0, auto_reset=mode)
     s = jax.jit(venv.reset)(jax.random.key(1))
     step = jax.jit(venv.step)
     H = env.episode_length
@@ -71,11 +71,11 @@ def test_alpha_zero_resets_to_start_and_alpha_mixes(env, buffer):
     assert abs(in_buffer.mean() - 0.5) < 4 * np.sqrt(0.25 / 2000)
 
 
-@RESET_MODES
+@AUTO_RESETS
 def test_auto_resets_draw_afresh_from_the_mix(env, buffer, mode):
     """Episodes of one step: every step resets all 2,000 envs, each to a fresh draw (a buffer row
     with probability alpha, t from the buffer; else a start state at t = 0), never the previous one."""
-    venv = TrainEnv(env, 2000, buffer, alpha=0.5, episode_length=1, reset_mode=mode)
+    venv = TrainEnv(env, 2000, buffer, alpha=0.5, episode_length=1, auto_reset=mode)
     step = jax.jit(venv.step)
     s = jax.jit(venv.reset)(jax.random.key(4))
     rows = np.asarray(buffer.qpos)
@@ -95,9 +95,9 @@ def test_auto_resets_draw_afresh_from_the_mix(env, buffer, mode):
     assert step._cache_size() == 1
 
 
-@RESET_MODES
+@AUTO_RESETS
 def test_transition_next_obs_is_pre_reset(env, buffer, mode):
-    venv = TrainEnv(env, 8, buffer, alpha=1.0, reset_mode=mode)
+    venv = TrainEnv(env, 8, buffer, alpha=1.0, auto_reset=mode)
     s = jax.jit(venv.reset)(jax.random.key(2))
     step = jax.jit(venv.step)
     for _ in range(12):
@@ -160,8 +160,8 @@ def test_bad_wrapper_arguments(env, buffer):
         TrainEnv(env, 4, None, alpha=0.5)
     with pytest.raises(ValueError, match="num_envs"):
         TrainEnv(env, 0)
-    with pytest.raises(ValueError, match="reset_mode must be one of auto, chunks, pool, got 'lazy'"):
-        TrainEnv(env, 4, reset_mode="lazy")
+    with pytest.raises(ValueError, match="auto_reset must be one of auto, chunks, pool, got 'lazy'"):
+        TrainEnv(env, 4, auto_reset="lazy")
 
 
 def test_bc_rollin_buffer_on_a_goal_free_env():
@@ -187,11 +187,11 @@ def test_bc_rollin_buffer_on_a_goal_free_env():
         assert gap.min() < 1e-6 and int(buf.t[gap.argmin()]) == int(s.info["t"][b]), (b, gap.min())
 
 
-@RESET_MODES
+@AUTO_RESETS
 def test_start_only_envs_never_reset_from_the_buffer(env, buffer, mode):
     """The last `start_only` envs reset to the start distribution, at reset and at auto-reset
     (alpha = 1 sends every other env to the buffer)."""
-    venv = TrainEnv(env, 16, buffer, alpha=1.0, start_only=4, reset_mode=mode)
+    venv = TrainEnv(env, 16, buffer, alpha=1.0, start_only=4, auto_reset=mode)
     s = jax.jit(venv.reset)(jax.random.key(5))
     in_buffer = lambda s: (np.asarray(s.pipeline_state.qpos)[:, None, :] == np.asarray(buffer.qpos)[None]).all(-1).any(-1)
     assert in_buffer(s)[:12].all() and not in_buffer(s)[12:].any()

@@ -17,7 +17,7 @@ class TrainEnv:
     `alpha` to a uniformly drawn `ResetBuffer` state (episode clock set to its t, so H - t steps
     remain), else to the env's start distribution. The last `start_only` envs always reset to the
     start distribution (the IRL loop's learner samples ride in a PPO batch there). Every reset is
-    a fresh draw through `jax.vmap(env.reset_to)`, in one of two ways (`reset_mode`):
+    a fresh draw through `jax.vmap(env.reset_to)`, in one of two ways (`auto_reset`):
 
     - "chunks": on a step where episodes end (one `lax.cond`), the done envs are reset in chunks
       of B/16 (`_auto_reset`): the cost follows how many ended. Best on a CPU, where a reset's
@@ -39,15 +39,15 @@ class TrainEnv:
     Extra `info` per env: `rng` (reset key), `truncation` (1.0 when the time limit ended it),
     `last_obs` (this step's next obs, before auto-reset), `episode_return` / `episode_length`
     (of the running episode; on a `done` step, those of the episode that just ended); with
-    reset_mode "pool" also `reset_pending` (the pending reset states: pipeline_state, obs, info)
+    auto_reset "pool" also `reset_pending` (the pending reset states: pipeline_state, obs, info)
     and `reset_pending_used` (bool: the env has taken its pending state since it was drawn).
     """
 
-    RESET_MODES = ("auto", "chunks", "pool")
+    AUTO_RESETS = ("auto", "chunks", "pool")
 
     def __init__(self, env: MjxEnv, num_envs: int, resets: ResetBuffer | None = None, alpha: float = 0.0,
                  episode_length: int | None = None, start_only: int = 0, terminations: bool = True,
-                 reset_mode: str = "auto"):
+                 auto_reset: str = "auto"):
         if num_envs <= 0:
             raise ValueError(f"num_envs must be > 0, got {num_envs}")
         if not 0 <= start_only <= num_envs:
@@ -56,13 +56,13 @@ class TrainEnv:
             raise ValueError(f"alpha (probability of a reset-buffer reset) must lie in [0, 1], got {alpha}")
         if alpha > 0 and resets is None:
             raise ValueError(f"alpha={alpha} needs a ResetBuffer (resets=...); pass resets or alpha=0")
-        if reset_mode not in self.RESET_MODES:
-            raise ValueError(f"reset_mode must be one of {', '.join(self.RESET_MODES)}, got {reset_mode!r}")
+        if auto_reset not in self.AUTO_RESETS:
+            raise ValueError(f"auto_reset must be one of {', '.join(self.AUTO_RESETS)}, got {auto_reset!r}")
         if resets is not None:
             resets.check(env)
-        if reset_mode == "auto":
-            reset_mode = "chunks" if jax.default_backend() == "cpu" else "pool"
-        self.reset_mode = reset_mode
+        if auto_reset == "auto":
+            auto_reset = "chunks" if jax.default_backend() == "cpu" else "pool"
+        self.auto_reset = auto_reset
         self.env = env
         self.num_envs = num_envs
         self.resets = resets
@@ -110,7 +110,7 @@ class TrainEnv:
         reset_keys, carry_keys = jax.vmap(jax.random.split, out_axes=1)(keys)
         allowed = self._buffer_allowed(jnp.arange(self.num_envs))
         state = self._with_wrapper_info(jax.vmap(self._reset_one)(reset_keys, allowed), carry_keys)
-        if self.reset_mode == "pool":
+        if self.auto_reset == "pool":
             used = jnp.ones((self.num_envs,), bool)  # nothing pending yet: draw it now
             pending, used, carry = self._draw_pending(None, used, state.info["rng"])
             state = state.replace(info={**state.info, "rng": carry, "reset_pending": pending,
@@ -129,7 +129,7 @@ class TrainEnv:
         new_info = {**stepped.info, "rng": info["rng"], "truncation": truncation, "last_obs": stepped.obs,
                     "episode_return": jnp.where(fresh, 0.0, info["episode_return"]) + stepped.reward,
                     "episode_length": jnp.where(fresh, 0, info["episode_length"]) + 1}
-        if self.reset_mode == "pool":
+        if self.auto_reset == "pool":
             new_info.update({k: info[k] for k in ("reset_pending", "reset_pending_used")})
             return self._take_pending(stepped.replace(done=done, info=new_info))
         stepped = stepped.replace(done=done, info=new_info)

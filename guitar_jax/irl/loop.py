@@ -123,7 +123,10 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     horizon = env.episode_length
     tail = rollout_learner_envs(cfg, calls, horizon) if cfg.learner_source == "rollout" else 0
     terminations = cfg.learner_terminations
-    venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha, start_only=tail, terminations=terminations)
+    # Seeds run vmapped, where a lax.cond runs both branches: the pool would redraw every step.
+    auto_reset = "chunks" if cfg.auto_reset == "auto" and cfg.seeds > 1 else cfg.auto_reset
+    venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha, start_only=tail, terminations=terminations,
+                    auto_reset=auto_reset)
     per_iteration = calls * per_call
     iterations = max(1, cfg.total_env_steps // per_iteration)
     dcfg = cfg.disc
@@ -141,7 +144,7 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     else:
         agent = ppo.make(dataclasses.replace(cfg.ppo, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder,
                          tail_envs=tail)
-    learner_env = TrainEnv(env, cfg.learner_trajectories, terminations=terminations)
+    learner_env = TrainEnv(env, cfg.learner_trajectories, terminations=terminations, auto_reset=auto_reset)
 
     def init(key: jax.Array) -> IRLState:
         k_solver, k_disc, k_state = jax.random.split(key, 3)
