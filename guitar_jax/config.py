@@ -42,7 +42,7 @@ class Config:
     # How the solver's envs reset when episodes end (TrainEnv's auto_reset): "chunks", "pool" or
     # "auto": chunks on a CPU or with seeds > 1 (vmapped, a lax.cond runs both branches, and the
     # pool would redraw every step), the pool on a GPU with one seed (0.96x Brax's wrappers' env
-    # steps/s against 0.87x with chunks, Ant, 4,096 envs, H200).
+    # steps/s against 0.87x with chunks, Ant, 4,096 envs, H200). load_config makes it concrete.
     auto_reset: str = "auto"
     alpha: float = 0.5  # probability that a reset uses the reset distribution instead of the start
     expert_data: str = ""  # dataset setting of expert (s, a) (guitar_jax.data settings)
@@ -304,7 +304,20 @@ def load_config(algo: str = "guitar", env: str = "humanoid_long_thigh", preset: 
             f"env '{env}' has no IRL setting in configs/envs.toml (no expert_data){role}; the settings are: "
             f"{', '.join(settings)}. To run on '{env}' anyway, name the data: --set expert_data=NAME "
             f"--set offline_data=NAME (python -m guitar_jax.data settings lists them)")
-    return cfg.validate()
+    cfg = cfg.validate()
+    # A run records the concrete mode: its checkpoints hold that env-state layout (the pool's pending
+    # states or none), so a resume on another backend restores the same one.
+    return dataclasses.replace(cfg, auto_reset=resolved_auto_reset(cfg))
+
+
+def resolved_auto_reset(cfg: Config) -> str:
+    """cfg.auto_reset with "auto" made concrete: "chunks" on a CPU or for seeds > 1 (vmapped, a
+    lax.cond runs both branches, so the pool would redraw every step), else "pool"."""
+    if cfg.auto_reset != "auto":
+        return cfg.auto_reset
+    import jax
+
+    return "chunks" if cfg.seeds > 1 or jax.default_backend() == "cpu" else "pool"
 
 
 def config_from_dict(saved: dict, source: str = "config.json") -> Config:

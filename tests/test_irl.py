@@ -215,3 +215,5 @@ def test_one_seed_steps_without_vmap_so_its_conds_stay_conds():
     assert "cond" not in str(jax.make_jaxpr(run_lib.over_seeds(step, 2))(states))
     with pytest.raises(ConfigError, match="auto_reset"):
         small_config(auto_reset="lazy")
+    # A run's config records the concrete auto-reset (its checkpoints' env-state layout): here a CPU.
+    assert small_config().auto_reset == "chunks" and small_config(auto_reset="pool").auto_reset == "pool"

@@ -123,8 +123,9 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     horizon = env.episode_length
     tail = rollout_learner_envs(cfg, calls, horizon) if cfg.learner_source == "rollout" else 0
     terminations = cfg.learner_terminations
-    # Seeds run vmapped, where a lax.cond runs both branches: the pool would redraw every step.
-    auto_reset = "chunks" if cfg.auto_reset == "auto" and cfg.seeds > 1 else cfg.auto_reset
+    from guitar_jax.config import resolved_auto_reset  # local: config imports guitar_jax.irl (its DiscriminatorConfig)
+
+    auto_reset = resolved_auto_reset(cfg)  # chunks for vmapped seeds: there the pool would redraw every step
     venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha, start_only=tail, terminations=terminations,
                     auto_reset=auto_reset)
     per_iteration = calls * per_call
