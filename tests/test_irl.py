@@ -217,3 +217,23 @@ def test_one_seed_steps_without_vmap_so_its_conds_stay_conds():
         small_config(auto_reset="lazy")
     # A run's config records the concrete auto-reset (its checkpoints' env-state layout): here a CPU.
     assert small_config().auto_reset == "chunks" and small_config(auto_reset="pool").auto_reset == "pool"
+
+
+def test_reference_returns_use_reference_episodes(pointmass_data, monkeypatch):
+    """reference_returns evaluates every reference policy over cfg.reference_episodes episodes
+    (not eval_episodes): the joint evaluator it builds is asked for that many, and every reference
+    the pointmass setting ships (random, expert, pi*) gets a finite return."""
+    from guitar_jax import experiment
+
+    built = []
+    real = experiment.make_joint_evaluator
+
+    def spy(env, networks, episodes):
+        built.append(episodes)
+        return real(env, networks, episodes)
+
+    monkeypatch.setattr(experiment, "make_joint_evaluator", spy)
+    cfg = small_config(reference_episodes=6, eval_episodes=2)
+    refs = experiment.reference_returns(experiment.setup(cfg, jax.random.key(0)), jax.random.key(1), with_bc=False)
+    assert built == [6]
+    assert set(refs) == {"random", "expert", "pi*"} and all(np.isfinite(v) for v in refs.values()), refs
