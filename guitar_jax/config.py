@@ -14,6 +14,7 @@ from typing import Any
 from guitar_jax.agents.bc import BCConfig
 from guitar_jax.agents.ppo import PPOConfig
 from guitar_jax.agents.sac import SACConfig
+from guitar_jax.envs.wrapper import TrainEnv, backend_auto_reset
 from guitar_jax.irl.discriminator import DiscriminatorConfig
 from guitar_jax.paths import data_dir
 
@@ -96,7 +97,7 @@ class Config:
         _one_of("solver", self.solver, ("sac", "ppo"))
         _one_of("reset", self.reset, RESETS)
         _one_of("reset_mode", self.reset_mode, ("state", "bc_rollin"))
-        _one_of("auto_reset", self.auto_reset, ("auto", "chunks", "pool"))
+        _one_of("auto_reset", self.auto_reset, TrainEnv.AUTO_RESETS)
         _one_of("learner_source", self.learner_source, ("episodes", "rollout"))
         _one_of("reward_shift", self.reward_shift, ("none", "learner_max"))
         if self.learner_source == "rollout" and self.solver != "ppo":
@@ -315,9 +316,7 @@ def resolved_auto_reset(cfg: Config) -> str:
     lax.cond runs both branches, so the pool would redraw every step), else "pool"."""
     if cfg.auto_reset != "auto":
         return cfg.auto_reset
-    import jax
-
-    return "chunks" if cfg.seeds > 1 or jax.default_backend() == "cpu" else "pool"
+    return "chunks" if cfg.seeds > 1 else backend_auto_reset()
 
 
 def config_from_dict(saved: dict, source: str = "config.json") -> Config:

@@ -60,9 +60,7 @@ class TrainEnv:
             raise ValueError(f"auto_reset must be one of {', '.join(self.AUTO_RESETS)}, got {auto_reset!r}")
         if resets is not None:
             resets.check(env)
-        if auto_reset == "auto":
-            auto_reset = "chunks" if jax.default_backend() == "cpu" else "pool"
-        self.auto_reset = auto_reset
+        self.auto_reset = backend_auto_reset() if auto_reset == "auto" else auto_reset
         self.env = env
         self.num_envs = num_envs
         self.resets = resets
@@ -205,6 +203,11 @@ class TrainEnv:
             next_obs=state.info["last_obs"],
             truncation=state.info["truncation"],
         )
+
+
+def backend_auto_reset() -> str:
+    """What auto_reset="auto" picks on this JAX backend: "chunks" on a CPU, else "pool"."""
+    return "chunks" if jax.default_backend() == "cpu" else "pool"
 
 
 def _where_rows(mask: jax.Array, new: jax.Array, old: jax.Array) -> jax.Array:
