@@ -12,11 +12,13 @@ draw from the reset distribution through `mjx.forward`, in chunks, only on steps
 ends) costs against Brax's (a select over the whole state on every step, no new start states).
 
 --auto-resets times TrainEnv with each of its auto-reset modes ("chunks": fresh draws in chunks on
-steps where episodes end; "pool": pending draws taken with jnp.where; "auto": chunks on a CPU, pool
-on a GPU), in alternation with the rest; one table row per mode.
+steps where episodes end; "pool": pending draws taken with jnp.where, drawn again by `refresh` once
+per timed rollout of --steps steps, as PPO and SAC do once per train step; "pool_step": the pool
+with pool_redraw="step", drawn again inside `step` when needed, one lax.cond per step; "auto":
+chunks on a CPU, pool on a GPU), in alternation with the rest; one table row per mode.
 
     python benchmarks/env_throughput.py [--envs ant humanoid] [--batch 256] [--steps 100] [--brax]
-        [--auto-resets chunks pool]
+        [--auto-resets chunks pool pool_step]
 """
 
 import argparse
@@ -44,8 +46,20 @@ def reset_buffer(env, n: int = 4096, seed: int = 0) -> ResetBuffer:
     return ResetBuffer.create(env, qpos, qvel, t=t, goal=goal)
 
 
+MODES = TrainEnv.AUTO_RESETS + ("pool_step",)
+
+
+def train_env(env, batch: int, buffer: ResetBuffer, alpha: float, mode: str) -> TrainEnv:
+    """TrainEnv of one --auto-resets mode ("pool_step": auto_reset "pool", pool_redraw "step")."""
+    if mode == "pool_step":
+        return TrainEnv(env, batch, buffer, alpha=alpha, auto_reset="pool", pool_redraw="step")
+    return TrainEnv(env, batch, buffer, alpha=alpha, auto_reset=mode)
+
+
 def wrapped_rollout(venv: TrainEnv, steps: int):
     def run(state, key):
+        state = venv.refresh(state)  # once per rollout, as a PPO / SAC train step does
+
         def body(carry, k):
             a = jax.random.uniform(k, (venv.num_envs, venv.action_size), minval=-1, maxval=1)
             return venv.step(carry, a), None
@@ -96,7 +110,7 @@ def measure(name: str, batch: int, steps: int, alpha: float = 0.5, brax: bool = 
     raw = raw_rollout(env, batch, substeps)
     timed, venvs = {}, {}
     for mode in auto_resets:
-        venv = venvs[mode] = TrainEnv(env, batch, buffer, alpha=alpha, auto_reset=mode)
+        venv = venvs[mode] = train_env(env, batch, buffer, alpha, mode)
         state = jax.jit(venv.reset)(jax.random.key(0))  # the same key: the same episode clocks in every mode
         timed[f"wrapped_{mode}"] = (lambda run, st: lambda: run(st, jax.random.key(1)))(wrapped_rollout(venv, steps), state)
     timed["raw"] = lambda: raw(state.pipeline_state, jax.random.key(1))
@@ -131,7 +145,7 @@ def main(argv=None):
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--steps", type=int, default=100, help="env steps per timed rollout")
     parser.add_argument("--brax", action="store_true", help="also time Brax's training wrappers on the same env")
-    parser.add_argument("--auto-resets", nargs="+", default=["auto"], choices=list(TrainEnv.AUTO_RESETS),
+    parser.add_argument("--auto-resets", nargs="+", default=["auto"], choices=list(MODES),
                         help="TrainEnv auto-reset modes to time (default: auto, TrainEnv's default)")
     args = parser.parse_args(argv)
     rows = [row for name in args.envs

@@ -49,6 +49,9 @@ class NullEnv:
                 "episode_length": state.info["episode_length"] + 1}
         return state.replace(obs=obs, reward=reward, info=info)
 
+    def refresh(self, state):
+        return state
+
     def transition(self, prev, action, state):
         zero = jnp.zeros_like(state.reward)
         return Transition(obs=prev.obs, action=action, reward=state.reward, discount=1.0 - zero,

@@ -106,7 +106,7 @@ def from_rollin(env, network, params, num_states: int, key: jax.Array, num_envs:
     from guitar_jax.envs.wrapper import TrainEnv  # local: the wrapper imports this module
 
     horizon = env.episode_length
-    venv = TrainEnv(env, num_envs)
+    venv = TrainEnv(env, num_envs, pool_redraw="step")
 
     @jax.jit
     def roll(key):

@@ -10,8 +10,10 @@ from guitar_jax.envs.wrapper import TrainEnv
 from guitar_jax.resets import ModelMismatchError, ResetBuffer
 
 ENV = "pointmass"  # H = 100
-# TrainEnv's two ways to auto-reset (its docstring); the tests of auto-resets run both.
-AUTO_RESETS = pytest.mark.parametrize("mode", ["chunks", "pool"])
+# TrainEnv's ways to auto-reset (its docstring); the tests of auto-resets run each.
+MODES = {"chunks": dict(auto_reset="chunks"), "pool": dict(auto_reset="pool"),
+         "pool_step": dict(auto_reset="pool", pool_redraw="step")}
+AUTO_RESETS = pytest.mark.parametrize("mode", list(MODES))
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +47,7 @@ def test_buffer_resets_come_back_exactly(env, buffer):
 @AUTO_RESETS
 def test_horizon_after_reset_to_t(env, buffer, mode):
     """A reset to step t leaves H - t steps: the episode truncates exactly then, and restarts."""
-    venv = TrainEnv(env, num_envs=16, resets=buffer, alpha=1.0, auto_reset=mode)
+    venv = TrainEnv(env, num_envs=16, resets=buffer, alpha=1.0, **MODES[mode])
     s = jax.jit(venv.reset)(jax.random.key(1))
     step = jax.jit(venv.step)
     H = env.episode_length
@@ -74,9 +76,10 @@ def test_alpha_zero_resets_to_start_and_alpha_mixes(env, buffer):
 @AUTO_RESETS
 def test_auto_resets_draw_afresh_from_the_mix(env, buffer, mode):
     """Episodes of one step: every step resets all 2,000 envs, each to a fresh draw (a buffer row
-    with probability alpha, t from the buffer; else a start state at t = 0), never the previous one."""
-    venv = TrainEnv(env, 2000, buffer, alpha=0.5, episode_length=1, auto_reset=mode)
-    step = jax.jit(venv.step)
+    with probability alpha, t from the buffer; else a start state at t = 0), never the previous one
+    (with the pool's pool_redraw "refresh", when `refresh` runs between the steps)."""
+    venv = TrainEnv(env, 2000, buffer, alpha=0.5, episode_length=1, **MODES[mode])
+    step = jax.jit(lambda s, a: venv.refresh(venv.step(s, a)))
     s = jax.jit(venv.reset)(jax.random.key(4))
     rows = np.asarray(buffer.qpos)
     before = np.asarray(s.pipeline_state.qpos)
@@ -95,9 +98,32 @@ def test_auto_resets_draw_afresh_from_the_mix(env, buffer, mode):
     assert step._cache_size() == 1
 
 
+def test_pool_repeats_its_pending_state_until_refreshed(env, buffer):
+    """pool_redraw "refresh": an env that ends twice before a refresh restarts from the same
+    pending state (no conditional in step); `refresh` draws new ones for the envs that took theirs;
+    pool_redraw "step" draws them inside step."""
+    lazy, eager = (TrainEnv(env, 64, buffer, alpha=0.5, episode_length=1, auto_reset="pool", pool_redraw=r)
+                   for r in ("refresh", "step"))
+    a = jnp.zeros((64, 2))
+    s = jax.jit(lazy.reset)(jax.random.key(6))
+    first = jax.jit(lazy.step)(s, a)
+    second = jax.jit(lazy.step)(first, a)
+    np.testing.assert_array_equal(np.asarray(second.pipeline_state.qpos), np.asarray(first.pipeline_state.qpos))
+    assert np.asarray(first.info["reset_pending_used"]).all()
+    refreshed = jax.jit(lazy.refresh)(first)
+    assert not np.asarray(refreshed.info["reset_pending_used"]).any()
+    third = jax.jit(lazy.step)(refreshed, a)
+    assert not np.all(np.asarray(third.pipeline_state.qpos) == np.asarray(first.pipeline_state.qpos), axis=1).all()
+    s = jax.jit(eager.reset)(jax.random.key(6))
+    first = jax.jit(eager.step)(s, a)
+    second = jax.jit(eager.step)(first, a)
+    assert not np.all(np.asarray(second.pipeline_state.qpos) == np.asarray(first.pipeline_state.qpos), axis=1).all()
+    assert eager.refresh(second) is second  # a no-op: step draws them
+
+
 @AUTO_RESETS
 def test_transition_next_obs_is_pre_reset(env, buffer, mode):
-    venv = TrainEnv(env, 8, buffer, alpha=1.0, auto_reset=mode)
+    venv = TrainEnv(env, 8, buffer, alpha=1.0, **MODES[mode])
     s = jax.jit(venv.reset)(jax.random.key(2))
     step = jax.jit(venv.step)
     for _ in range(12):
@@ -162,6 +188,8 @@ def test_bad_wrapper_arguments(env, buffer):
         TrainEnv(env, 0)
     with pytest.raises(ValueError, match="auto_reset must be one of auto, chunks, pool, got 'lazy'"):
         TrainEnv(env, 4, auto_reset="lazy")
+    with pytest.raises(ValueError, match="pool_redraw must be one of refresh, step, got 'never'"):
+        TrainEnv(env, 4, auto_reset="pool", pool_redraw="never")
 
 
 def test_bc_rollin_buffer_on_a_goal_free_env():
@@ -191,7 +219,7 @@ def test_bc_rollin_buffer_on_a_goal_free_env():
 def test_start_only_envs_never_reset_from_the_buffer(env, buffer, mode):
     """The last `start_only` envs reset to the start distribution, at reset and at auto-reset
     (alpha = 1 sends every other env to the buffer)."""
-    venv = TrainEnv(env, 16, buffer, alpha=1.0, start_only=4, auto_reset=mode)
+    venv = TrainEnv(env, 16, buffer, alpha=1.0, start_only=4, **MODES[mode])
     s = jax.jit(venv.reset)(jax.random.key(5))
     in_buffer = lambda s: (np.asarray(s.pipeline_state.qpos)[:, None, :] == np.asarray(buffer.qpos)[None]).all(-1).any(-1)
     assert in_buffer(s)[:12].all() and not in_buffer(s)[12:].any()

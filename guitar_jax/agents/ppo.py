@@ -305,7 +305,8 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
 
     def step(state: PPOState) -> tuple[PPOState, dict]:
         key, k_collect, k_sgd = jax.random.split(state.key, 3)
-        env_state, data, ep_metrics = collect(state.policy, state.env_state, k_collect)
+        # refresh: the pool's pending resets are redrawn here, once per step, not per env step.
+        env_state, data, ep_metrics = collect(state.policy, env.refresh(state.env_state), k_collect)
         flat = lambda x: x.reshape((batch,) + x.shape[3:])
         if reward_fn is None:
             reward = data.reward

@@ -395,7 +395,9 @@ def make(cfg: SACConfig, env, reward_fn: RewardFn | None = None, reward_params: 
             ep = (nxt.done, nxt.info["episode_return"], nxt.info["episode_length"])
             return nxt, (tr, ep)
 
-        env_state, (trs, (dones, rets, lens)) = jax.lax.scan(one, state.env_state, jax.random.split(key, cfg.train_freq))
+        # refresh: the pool's pending resets are redrawn here, once per step, not per env step.
+        env_state = env.refresh(state.env_state)
+        env_state, (trs, (dones, rets, lens)) = jax.lax.scan(one, env_state, jax.random.split(key, cfg.train_freq))
         flat = jax.tree_util.tree_map(lambda x: x.reshape((per_step,) + x.shape[2:]), trs)
         return env_state, flat, episode_metrics(dones, rets, lens)
 

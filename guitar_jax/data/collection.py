@@ -146,7 +146,8 @@ def _chunk_fn(env, num_envs: int, limit: int, network: PolicyNetwork | None, det
     """
     from guitar_jax.envs.wrapper import TrainEnv
 
-    venv = TrainEnv(env, num_envs=num_envs, episode_length=limit)
+    # pool_redraw "step": every recorded episode starts from its own draw.
+    venv = TrainEnv(env, num_envs=num_envs, episode_length=limit, pool_redraw="step")
     act_size = env.action_size
     goal_size = int(getattr(env, "goal_size", 0))
 

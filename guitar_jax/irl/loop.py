@@ -145,7 +145,9 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     else:
         agent = ppo.make(dataclasses.replace(cfg.ppo, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder,
                          tail_envs=tail)
-    learner_env = TrainEnv(env, cfg.learner_trajectories, terminations=terminations, auto_reset=auto_reset)
+    # pool_redraw "step": the learner's samples never repeat a start state within a call.
+    learner_env = TrainEnv(env, cfg.learner_trajectories, terminations=terminations, auto_reset=auto_reset,
+                           pool_redraw="step")
 
     def init(key: jax.Array) -> IRLState:
         k_solver, k_disc, k_state = jax.random.split(key, 3)
