@@ -42,7 +42,7 @@ class Config:
     reset_mode: str = "state"  # state (set qpos/qvel) | bc_rollin (roll a BC policy in; no generative model)
     # How the solver's envs reset when episodes end (TrainEnv's auto_reset): "chunks", "pool" or
     # "auto": chunks on a CPU or with seeds > 1 (vmapped, a lax.cond runs both branches, and the
-    # pool would redraw every step), the pool on a GPU with one seed (0.96x Brax's wrappers' env
+    # pool would redraw on every solver step, its learner episodes' on every env step), the pool on a GPU with one seed (0.96x Brax's wrappers' env
     # steps/s against 0.87x with chunks, Ant, 4,096 envs, H200). load_config makes it concrete.
     auto_reset: str = "auto"
     alpha: float = 0.5  # probability that a reset uses the reset distribution instead of the start
@@ -313,7 +313,7 @@ def load_config(algo: str = "guitar", env: str = "humanoid_long_thigh", preset: 
 
 def resolved_auto_reset(cfg: Config) -> str:
     """cfg.auto_reset with "auto" made concrete: "chunks" on a CPU or for seeds > 1 (vmapped, a
-    lax.cond runs both branches, so the pool would redraw every step), else "pool"."""
+    lax.cond runs both branches, so the pool would redraw every (solver or learner) step), else "pool"."""
     if cfg.auto_reset != "auto":
         return cfg.auto_reset
     return "chunks" if cfg.seeds > 1 else backend_auto_reset()
