@@ -42,8 +42,9 @@ class Config:
     reset_mode: str = "state"  # state (set qpos/qvel) | bc_rollin (roll a BC policy in; no generative model)
     # How the solver's envs reset when episodes end (TrainEnv's auto_reset): "chunks", "pool" or
     # "auto": chunks on a CPU or with seeds > 1 (vmapped, a lax.cond runs both branches, and the
-    # pool would redraw on every solver step, its learner episodes' on every env step), the pool on a GPU with one seed (0.96x Brax's wrappers' env
-    # steps/s against 0.87x with chunks, Ant, 4,096 envs, H200). load_config makes it concrete.
+    # pool would redraw on every solver step, its learner episodes' on every env step), the pool on
+    # a GPU with one seed (0.96x Brax's wrappers' env steps/s against 0.87x with chunks, Ant, 4,096
+    # envs, H200). load_config makes it concrete.
     auto_reset: str = "auto"
     alpha: float = 0.5  # probability that a reset uses the reset distribution instead of the start
     expert_data: str = ""  # dataset setting of expert (s, a) (guitar_jax.data settings)

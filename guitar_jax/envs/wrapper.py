@@ -160,6 +160,10 @@ class TrainEnv:
             fresh = jax.tree.map(lambda new, old: _where_rows(used, new, old), fresh, pending)
         return fresh, jnp.zeros_like(used), carry_keys
 
+    def _draw_pending_if(self, pred: jax.Array, pending: dict, used: jax.Array, rng: jax.Array):
+        """`_draw_pending` under one `lax.cond` on `pred`, else (pending, used, rng) unchanged."""
+        return jax.lax.cond(pred, self._draw_pending, lambda p, u, r: (p, u, r), pending, used, rng)
+
     def refresh(self, state: State) -> State:
         """With auto_reset "pool" and pool_redraw "refresh": new pending reset states for the envs
         that took theirs since the last draw (all B drawn, in one batch, if any did; one
@@ -168,9 +172,8 @@ class TrainEnv:
         if self.auto_reset != "pool" or self.pool_redraw != "refresh":
             return state
         info = state.info
-        pending, used, rng = jax.lax.cond(
-            jnp.any(info["reset_pending_used"]), self._draw_pending, lambda p, u, r: (p, u, r),
-            info["reset_pending"], info["reset_pending_used"], info["rng"])
+        pending, used, rng = self._draw_pending_if(
+            jnp.any(info["reset_pending_used"]), info["reset_pending"], info["reset_pending_used"], info["rng"])
         return state.replace(info={**info, "rng": rng, "reset_pending": pending, "reset_pending_used": used})
 
     def _take_pending(self, state: State) -> State:
@@ -180,8 +183,7 @@ class TrainEnv:
         env_keys = self._env_keys(info)
         pending, used, rng = info["reset_pending"], info["reset_pending_used"], info["rng"]
         if self.pool_redraw == "step":
-            pending, used, rng = jax.lax.cond(
-                jnp.any(done & used), self._draw_pending, lambda p, u, r: (p, u, r), pending, used, rng)
+            pending, used, rng = self._draw_pending_if(jnp.any(done & used), pending, used, rng)
         pick = lambda new, old: _where_rows(done, new, old)
         ps = jax.tree.map(pick, pending["pipeline_state"], state.pipeline_state)
         env_info = jax.tree.map(pick, pending["info"], {k: info[k] for k in env_keys})

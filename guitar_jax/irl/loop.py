@@ -125,7 +125,9 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     terminations = cfg.learner_terminations
     from guitar_jax.config import resolved_auto_reset  # local: config imports guitar_jax.irl (its DiscriminatorConfig)
 
-    auto_reset = resolved_auto_reset(cfg)  # chunks for vmapped seeds: there the pool would redraw every step
+    # chunks for vmapped seeds: there the pool would redraw on every solver step (refresh) and every
+    # learner env step (pool_redraw "step").
+    auto_reset = resolved_auto_reset(cfg)
     venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha, start_only=tail, terminations=terminations,
                     auto_reset=auto_reset)
     per_iteration = calls * per_call
