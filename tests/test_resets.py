@@ -29,6 +29,37 @@ def buffer(env):
                               t=np.array([0, 10, 50, 90, 95, 97, 99]), goal=rng.uniform(-1, 1, (n, 2)))
 
 
+@pytest.fixture(scope="module")
+def sixteen(env, buffer):
+    """Per mode: 16 envs reset into the buffer (alpha 1), the last 4 to start states only, with
+    their jitted reset and step. Three tests share them, so each mode compiles once (the suite is
+    compile-bound)."""
+    built = {}
+
+    def get(mode):
+        if mode not in built:
+            venv = TrainEnv(env, num_envs=16, resets=buffer, alpha=1.0, start_only=4, **MODES[mode])
+            built[mode] = venv, jax.jit(venv.reset), jax.jit(venv.step)
+        return built[mode]
+
+    return get
+
+
+@pytest.fixture(scope="module")
+def one_step_episodes(env, buffer):
+    """Per mode: 2,000 envs whose episodes last one step (alpha 0.5), with jitted reset, step and
+    refresh, shared by the tests of fresh draws."""
+    built = {}
+
+    def get(mode):
+        if mode not in built:
+            venv = TrainEnv(env, 2000, buffer, alpha=0.5, episode_length=1, **MODES[mode])
+            built[mode] = venv, jax.jit(venv.reset), jax.jit(venv.step), jax.jit(venv.refresh)
+        return built[mode]
+
+    return get
+
+
 def test_buffer_resets_come_back_exactly(env, buffer):
     venv = TrainEnv(env, num_envs=64, resets=buffer, alpha=1.0)
     s = jax.jit(venv.reset)(jax.random.key(3))
@@ -45,11 +76,10 @@ def test_buffer_resets_come_back_exactly(env, buffer):
 
 
 @AUTO_RESETS
-def test_horizon_after_reset_to_t(env, buffer, mode):
+def test_horizon_after_reset_to_t(env, sixteen, mode):
     """A reset to step t leaves H - t steps: the episode truncates exactly then, and restarts."""
-    venv = TrainEnv(env, num_envs=16, resets=buffer, alpha=1.0, **MODES[mode])
-    s = jax.jit(venv.reset)(jax.random.key(1))
-    step = jax.jit(venv.step)
+    _, reset, step = sixteen(mode)
+    s = reset(jax.random.key(1))
     H = env.episode_length
     t0 = np.asarray(s.info["t"])
     ended_at = np.full(16, -1)
@@ -65,26 +95,25 @@ def test_horizon_after_reset_to_t(env, buffer, mode):
     assert step._cache_size() == 1
 
 
-def test_alpha_zero_resets_to_start_and_alpha_mixes(env, buffer):
+def test_alpha_zero_resets_to_start_and_alpha_mixes(env, buffer, one_step_episodes):
     s0 = jax.jit(TrainEnv(env, 256, buffer, alpha=0.0).reset)(jax.random.key(0))
     assert np.all(np.asarray(s0.info["t"]) == 0)
-    s5 = jax.jit(TrainEnv(env, 2000, buffer, alpha=0.5).reset)(jax.random.key(0))
+    s5 = one_step_episodes("chunks")[1](jax.random.key(0))  # 2,000 envs, alpha 0.5
     in_buffer = (np.asarray(s5.pipeline_state.qpos)[:, None, :] == np.asarray(buffer.qpos)[None]).all(-1).any(-1)
     assert abs(in_buffer.mean() - 0.5) < 4 * np.sqrt(0.25 / 2000)
 
 
 @AUTO_RESETS
-def test_auto_resets_draw_afresh_from_the_mix(env, buffer, mode):
+def test_auto_resets_draw_afresh_from_the_mix(buffer, one_step_episodes, mode):
     """Episodes of one step: every step resets all 2,000 envs, each to a fresh draw (a buffer row
     with probability alpha, t from the buffer; else a start state at t = 0), never the previous one
     (with the pool's pool_redraw "refresh", when `refresh` runs between the steps)."""
-    venv = TrainEnv(env, 2000, buffer, alpha=0.5, episode_length=1, **MODES[mode])
-    step = jax.jit(lambda s, a: venv.refresh(venv.step(s, a)))
-    s = jax.jit(venv.reset)(jax.random.key(4))
+    _, reset, step, refresh = one_step_episodes(mode)
+    s = reset(jax.random.key(4))
     rows = np.asarray(buffer.qpos)
     before = np.asarray(s.pipeline_state.qpos)
     for _ in range(3):
-        s = step(s, jnp.zeros((2000, 2)))
+        s = refresh(step(s, jnp.zeros((2000, 2))))
         assert np.all(np.asarray(s.done) == 1.0)
         qpos, t = np.asarray(s.pipeline_state.qpos), np.asarray(s.info["t"])
         match = (qpos[:, None, :] == rows[None]).all(-1)
@@ -98,37 +127,34 @@ def test_auto_resets_draw_afresh_from_the_mix(env, buffer, mode):
     assert step._cache_size() == 1
 
 
-def test_pool_repeats_its_pending_state_until_refreshed(env, buffer):
+def test_pool_repeats_its_pending_state_until_refreshed(one_step_episodes):
     """pool_redraw "refresh": an env that ends twice before a refresh restarts from the same
     pending state (no conditional in step); `refresh` draws new ones for the envs that took theirs;
     pool_redraw "step" draws them inside step."""
-    lazy, eager = (TrainEnv(env, 64, buffer, alpha=0.5, episode_length=1, auto_reset="pool", pool_redraw=r)
-                   for r in ("refresh", "step"))
-    a = jnp.zeros((64, 2))
-    s = jax.jit(lazy.reset)(jax.random.key(6))
-    first = jax.jit(lazy.step)(s, a)
-    second = jax.jit(lazy.step)(first, a)
+    _, reset, step, refresh = one_step_episodes("pool")
+    a = jnp.zeros((2000, 2))
+    first = step(reset(jax.random.key(6)), a)
+    second = step(first, a)
     np.testing.assert_array_equal(np.asarray(second.pipeline_state.qpos), np.asarray(first.pipeline_state.qpos))
     assert np.asarray(first.info["reset_pending_used"]).all()
-    refreshed = jax.jit(lazy.refresh)(first)
+    refreshed = refresh(first)
     assert not np.asarray(refreshed.info["reset_pending_used"]).any()
-    third = jax.jit(lazy.step)(refreshed, a)
+    third = step(refreshed, a)
     assert not np.all(np.asarray(third.pipeline_state.qpos) == np.asarray(first.pipeline_state.qpos), axis=1).all()
-    s = jax.jit(eager.reset)(jax.random.key(6))
-    first = jax.jit(eager.step)(s, a)
-    second = jax.jit(eager.step)(first, a)
+    eager, reset, step, _ = one_step_episodes("pool_step")
+    first = step(reset(jax.random.key(6)), a)
+    second = step(first, a)
     assert not np.all(np.asarray(second.pipeline_state.qpos) == np.asarray(first.pipeline_state.qpos), axis=1).all()
     assert eager.refresh(second) is second  # a no-op: step draws them
 
 
 @AUTO_RESETS
-def test_transition_next_obs_is_pre_reset(env, buffer, mode):
-    venv = TrainEnv(env, 8, buffer, alpha=1.0, **MODES[mode])
-    s = jax.jit(venv.reset)(jax.random.key(2))
-    step = jax.jit(venv.step)
+def test_transition_next_obs_is_pre_reset(sixteen, mode):
+    venv, reset, step = sixteen(mode)
+    s = reset(jax.random.key(2))
     for _ in range(12):
         prev = s
-        a = jnp.ones((8, 2)) * 0.5
+        a = jnp.ones((16, 2)) * 0.5
         s = step(prev, a)
         tr = venv.transition(prev, a, s)
         done = np.asarray(s.done) > 0
@@ -216,15 +242,14 @@ def test_bc_rollin_buffer_on_a_goal_free_env():
 
 
 @AUTO_RESETS
-def test_start_only_envs_never_reset_from_the_buffer(env, buffer, mode):
+def test_start_only_envs_never_reset_from_the_buffer(env, buffer, sixteen, mode):
     """The last `start_only` envs reset to the start distribution, at reset and at auto-reset
     (alpha = 1 sends every other env to the buffer)."""
-    venv = TrainEnv(env, 16, buffer, alpha=1.0, start_only=4, **MODES[mode])
-    s = jax.jit(venv.reset)(jax.random.key(5))
+    _, reset, step = sixteen(mode)
+    s = reset(jax.random.key(5))
     in_buffer = lambda s: (np.asarray(s.pipeline_state.qpos)[:, None, :] == np.asarray(buffer.qpos)[None]).all(-1).any(-1)
     assert in_buffer(s)[:12].all() and not in_buffer(s)[12:].any()
     assert np.all(np.asarray(s.info["t"])[12:] == 0)
-    step = jax.jit(venv.step)
     for _ in range(env.episode_length + 1):  # the start-only envs truncate at H and restart
         s = step(s, jnp.zeros((16, 2)))
     np.testing.assert_array_equal(np.asarray(s.info["t"])[12:], 1)
