@@ -1,5 +1,7 @@
 """ResetBuffer and TrainEnv: exact samples, horizon arithmetic, alpha mixing, model checks."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -34,13 +36,10 @@ def sixteen(env, buffer):
     """Per mode: 16 envs reset into the buffer (alpha 1), the last 4 to start states only, with
     their jitted reset and step. Three tests share them, so each mode compiles once (the suite is
     compile-bound)."""
-    built = {}
-
+    @functools.cache
     def get(mode):
-        if mode not in built:
-            venv = TrainEnv(env, num_envs=16, resets=buffer, alpha=1.0, start_only=4, **MODES[mode])
-            built[mode] = venv, jax.jit(venv.reset), jax.jit(venv.step)
-        return built[mode]
+        venv = TrainEnv(env, num_envs=16, resets=buffer, alpha=1.0, start_only=4, **MODES[mode])
+        return venv, jax.jit(venv.reset), jax.jit(venv.step)
 
     return get
 
@@ -49,13 +48,10 @@ def sixteen(env, buffer):
 def one_step_episodes(env, buffer):
     """Per mode: 2,000 envs whose episodes last one step (alpha 0.5), with jitted reset, step and
     refresh, shared by the tests of fresh draws."""
-    built = {}
-
+    @functools.cache
     def get(mode):
-        if mode not in built:
-            venv = TrainEnv(env, 2000, buffer, alpha=0.5, episode_length=1, **MODES[mode])
-            built[mode] = venv, jax.jit(venv.reset), jax.jit(venv.step), jax.jit(venv.refresh)
-        return built[mode]
+        venv = TrainEnv(env, 2000, buffer, alpha=0.5, episode_length=1, **MODES[mode])
+        return venv, jax.jit(venv.reset), jax.jit(venv.step), jax.jit(venv.refresh)
 
     return get
 
