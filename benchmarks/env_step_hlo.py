@@ -41,9 +41,9 @@ def programs(name: str, batch: int, modes) -> dict:
 
     env = gj.make_env(name)
     action = jax.ShapeDtypeStruct((batch, env.action_size), jnp.float32)
-    out = {}
+    buffer, out = reset_buffer(env), {}
     for mode in modes:
-        venv = train_env(env, batch, reset_buffer(env), 0.5, mode)
+        venv = train_env(env, batch, buffer, 0.5, mode)
         state = jax.eval_shape(venv.reset, jax.random.key(0))
         out[f"TrainEnv {mode}"] = (jax.jit(venv.step).lower(state, action), state)
     install_brax_shim()
