@@ -328,17 +328,21 @@ def test_policy_names_and_settings(pm, tmp_path, monkeypatch):
     s = settings.SETTINGS["humanoid_finite_offline"]
     assert s.tremble == 0.05 and s.n == 25_000 and settings.SETTINGS["ant_finite_expert"].take == 50
     assert settings.settings_for("antmaze_time")["offline"].max_t == 50
+    # the maze settings sample the policy's actions; the others act with its mode
+    assert {s.name for s in settings.SETTINGS.values() if not s.deterministic} == {
+        "antmaze_block_expert", "antmaze_block_offline", "antmaze_time_expert", "antmaze_time_offline"}
 
     # a setting generated on first use, then served from the cache
     path = tmp_path / "tiny.msgpack"
     save_policy(path, pm.network, pm.params, {"trained_on": "nothing"})
     tiny = settings.DatasetSetting("tiny_offline", "pointmass", "offline", "pointmass", str(path), n=800,
-                                   tremble=0.2, seed=5, num_envs=N_ENVS)
+                                   tremble=0.2, seed=5, num_envs=N_ENVS, deterministic=False)
     monkeypatch.setitem(settings.SETTINGS, "tiny_offline", tiny)
     first = settings.get_dataset("tiny_offline", cache_root=tmp_path)
     cached = list((tmp_path / "datasets").glob("tiny_offline-*.npz"))
     assert len(cached) == 1 and first.meta.extra["setting"] == "tiny_offline"
     assert first.meta.extra["policy_meta"] == {"trained_on": "nothing"}
+    assert first.meta.extra["deterministic"] is False  # the setting's action mode reaches the collection
 
     def no_collect(*a, **k):
         raise AssertionError("collected again instead of loading the cache")

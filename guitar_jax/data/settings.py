@@ -42,6 +42,7 @@ class DatasetSetting:
       take: keep only the first `take` transitions (finite-expert settings); None keeps all.
       max_t: cut each episode after this many steps (time-constraint maze); None: no cut.
       seed: collection seed.
+      deterministic: act with the policy's mode; False samples its actions (the maze settings).
       num_envs: parallel envs; part of the setting because the data depends on it.
       note: where the numbers come from.
     """
@@ -57,6 +58,7 @@ class DatasetSetting:
     max_t: int | None = None
     seed: int = 0
     num_envs: int = 100
+    deterministic: bool = True
     note: str = ""
 
     def __post_init__(self):
@@ -99,11 +101,14 @@ _SETTINGS = (
                    "humanoid_long_thigh", n=100_000, seed=1,
                    note="appendix E: 100k (s, a) from pi* on the modified Humanoid"),
     # Maze, block obstruction: expert on its own map, offline from pi* on the learner's map.
+    # The maze policies act with sampled actions: that is how PPO trained them, and their mode
+    # reaches the goal less often (umaze expert 72% of 64 episodes against 95% sampled, block
+    # expert 94% against 100%; H200, 2026-12-22, provenance eval_success / eval_success_sampled).
     DatasetSetting("antmaze_block_expert", "antmaze_block", "expert", "antmaze_block_expert",
-                   "antmaze_block_expert", n=100_000, seed=0, num_envs=128,
+                   "antmaze_block_expert", n=100_000, seed=0, num_envs=128, deterministic=False,
                    note="appendix E: 100k (s, a) of the TD3+BC expert on the expert's map"),
     DatasetSetting("antmaze_block_offline", "antmaze_block", "offline", "antmaze_block", "antmaze_block",
-                   n=100_000, seed=1, num_envs=128,
+                   n=100_000, seed=1, num_envs=128, deterministic=False,
                    note="appendix E: 100k (s, a) of pi* trained on the learner's map"),
     # Maze, time constraint: the umaze expert; offline = its roll-outs cut at T=50 (first hallway).
     # The offline data is recorded on "antmaze_time", which is the U-maze model itself (same
@@ -111,9 +116,10 @@ _SETTINGS = (
     # steps that a host-side cut would throw away, and the data names the learner's env. max_t=50
     # keeps the cut explicit should that env's episode length ever change.
     DatasetSetting("antmaze_time_expert", "antmaze_time", "expert", "antmaze_umaze", "antmaze_umaze",
-                   n=100_000, seed=0, num_envs=128, note="appendix E: 100k (s, a) of the umaze expert"),
+                   n=100_000, seed=0, num_envs=128, deterministic=False,
+                   note="appendix E: 100k (s, a) of the umaze expert"),
     DatasetSetting("antmaze_time_offline", "antmaze_time", "offline", "antmaze_time", "antmaze_umaze",
-                   n=100_000, max_t=50, seed=1, num_envs=200,
+                   n=100_000, max_t=50, seed=1, num_envs=200, deterministic=False,
                    note="appendix E: the same expert's roll-outs stopped at the T=50 constraint"),
 )
 SETTINGS: dict[str, DatasetSetting] = {s.name: s for s in _SETTINGS}
@@ -153,6 +159,7 @@ def build(setting: DatasetSetting, env, policy, **collect_kwargs) -> Dataset:
     """Collects a setting's dataset (no cache) with a given env and policy."""
     ds = collect(
         env, policy, setting.n, setting.tremble, setting.seed, num_envs=setting.num_envs, max_t=setting.max_t,
+        deterministic=setting.deterministic,
         extra={"setting": setting.name, "role": setting.role, "learner_env": setting.learner_env},
         **collect_kwargs,
     )
