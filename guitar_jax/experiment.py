@@ -30,10 +30,15 @@ class Experiment:
 
 
 def load_data(cfg: Config):
-    from guitar_jax.data import get_dataset
+    from guitar_jax.data import get_dataset, load_named_policy
+    from guitar_jax.data.settings import get_setting
 
-    expert = get_dataset(cfg.expert_data)
     needs_offline = cfg.reset in ("offline", "mix") or cfg.algo == "bc_mix"
+    names = [cfg.expert_data] + ([cfg.offline_data] if needs_offline else [])
+    # Each setting's policy first: one not shipped fails here, not after minutes of collecting the other set.
+    for name in names:
+        load_named_policy(get_setting(name).policy)
+    expert = get_dataset(cfg.expert_data)
     offline = get_dataset(cfg.offline_data) if needs_offline else None
     return expert, offline
 

@@ -83,6 +83,24 @@ def test_env_without_an_irl_setting_names_the_settings(cli):
     assert "setting antmaze_time" in err and "the settings are: ant, ant_long_legs, antmaze_block" in err
 
 
+def test_a_setting_whose_policy_is_missing_is_refused_before_any_collection(cli, monkeypatch, tmp_path):
+    # The block maze with its expert shipped but not pi*: the error comes before the expert's
+    # 100,000 transitions are collected, not minutes later.
+    import shutil
+
+    from guitar_jax.data import collection, settings
+
+    params = tmp_path / "params"
+    params.mkdir()
+    for suffix in (".msgpack", ".json"):
+        shutil.copy(collection.EXPERTS_DIR / f"antmaze_block_expert{suffix}", params)
+    monkeypatch.setattr(collection, "EXPERTS_DIR", params)
+    monkeypatch.setattr(settings, "collect", lambda *a, **k: pytest.fail("collected data before the check"))
+    err = refused(cli, "--env", "antmaze_block", expect="policy 'antmaze_block' not found")
+    assert "Shipped experts: antmaze_block_expert" in err
+    assert "python -m guitar_jax.experts.train antmaze_block`" in err
+
+
 # ------------------------------------------------------------------------------------ config values
 
 
