@@ -5,11 +5,11 @@ to Brax unchanged; the same sizes where both have them), at the same env count a
 update-to-data ratio: SAC steps all N envs once and then takes N gradient steps (UTD 1, Brax's
 actor-step layout, `grad_updates_per_step = N`); PPO uses the same rollout and minibatch sizes
 (Brax batch_size = N * num_unrolls / num_minibatches). Throughput is steady-state: each side
-trains over `chunks` (4) equal timed chunks and reports the median of all but the first (which
-compiles); Brax's figures are its own `training/sps` per epoch, ours the env steps of a chunk
-over its time. The median also drops Brax PPO's second epoch, which compiles its training epoch
-a second time (its inputs' sharding changes after the first epoch under the
-device_put_replicated shim). Evaluations (one episode) run between chunks, untimed.
+trains over `chunks` (7) equal timed chunks and reports the median of all but the first two
+(`vs_brax.steady_rate`: the first compiles, and Brax PPO's second compiles its training epoch a
+second time, its inputs' sharding changing after the first epoch under the device_put_replicated
+shim); Brax's figures are its own `training/sps` per epoch, ours the env steps of a chunk over its
+time. Evaluations (one episode) run between chunks, untimed.
 
     python benchmarks/brax_peer.py [--algos sac ppo]
 """
@@ -26,7 +26,7 @@ except ImportError:  # run as a script
 @dataclasses.dataclass(frozen=True)
 class PeerSizes:
     sac_envs: int = 16
-    # timed chunks (= evaluations after the first) of each trainer; median of all but the first.
+    # timed chunks (= evaluations after the first) of each trainer; median of all but the first two.
     # 7: row 5 pairs the GUITAR loop's rounds with Brax SAC's epochs 2-7 (6 pairs).
     chunks: int = 7
     # One chunk: this many actor steps of all envs. 32 x 16 envs is ~3 s on 2 cores: 8 (~0.7 s)

@@ -35,6 +35,24 @@ import numpy as np
 from guitar_jax.brax_compat import install_brax_shim
 
 
+WARMUP_CHUNKS = 2
+
+
+def steady_rate(sps: list[float]) -> float:
+    """Median env steps/s of the chunks after the first WARMUP_CHUNKS, the same rule on both sides.
+
+    The first chunk compiles, and Brax PPO's second compiles its epoch again (its inputs' sharding
+    changes after the first under the device_put_replicated shim: 455k against ~920k env steps/s,
+    H200, 2026-12-22). A median over all but the first let that chunk into Brax's figure and none
+    into ours. The median, not the mean: a burst of load on a shared CPU hits single chunks. With
+    no more chunks than WARMUP_CHUNKS, the last one.
+    """
+    if not sps:
+        return float("nan")
+    steady = sps[WARMUP_CHUNKS:] if len(sps) > WARMUP_CHUNKS else sps[-1:]
+    return float(np.median(steady))
+
+
 @dataclasses.dataclass(frozen=True)
 class Budget:
     """Per-algorithm sizes of one comparison."""
@@ -105,9 +123,8 @@ def train_ours(agent, env, total_steps, steps_per_call, budget, seed, episode_le
         ret = float(evaluate(agent.policy(state), jax.random.fold_in(key, i))["eval/return"])
         curve.append((int(state.env_steps), ret))
         print(f"  ours step {int(state.env_steps):>10d} return {ret:9.1f} sps {sps[-1]:9.0f}", flush=True)
-    # The first chunk includes compilation; steady throughput is the median of the others.
-    steady = float(np.median(sps[1:])) if len(sps) > 1 else sps[0]
-    return {"curve": curve, "final_return": curve[-1][1], "steady_sps": steady, "train_walltime_s": train_time}
+    return {"curve": curve, "final_return": curve[-1][1], "steady_sps": steady_rate(sps),
+            "train_walltime_s": train_time, "epoch_sps": sps}
 
 
 def ours_ppo(env, b: Budget, seed, **overrides):
@@ -157,8 +174,7 @@ def train_brax(train_fn, b: Budget, total_steps, between=None):
 
     train_fn(progress_fn=progress, num_timesteps=total_steps, num_evals=b.num_evals + 1,
              num_eval_envs=b.eval_episodes, deterministic_eval=True)
-    steady = float(np.median(sps[1:])) if len(sps) > 1 else (sps[0] if sps else float("nan"))
-    return {"curve": curve, "final_return": curve[-1][1], "steady_sps": steady, "train_walltime_s": walltime,
+    return {"curve": curve, "final_return": curve[-1][1], "steady_sps": steady_rate(sps), "train_walltime_s": walltime,
             "epoch_sps": sps}
 
 
