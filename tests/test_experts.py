@@ -51,6 +51,19 @@ def test_shipped_locomotion_policy_provenance_beats_random(name):
     assert meta["eval_return"] > 20 * max(abs(meta["random_return"]), 1.0)
 
 
+@pytest.mark.parametrize("name", ["antmaze_umaze", "antmaze_block_expert"])
+def test_shipped_maze_experts_reach_the_goal(name):
+    """Their GPU evaluation (64 episodes) with sampled actions, the mode the maze settings collect with."""
+    from guitar_jax.data import load_named_policy, settings
+    from guitar_jax.envs import make_env
+
+    meta = load_named_policy(name).meta
+    assert meta["env"] == name and meta["fingerprint"] == make_env(name).fingerprint
+    assert meta["device"].startswith("gpu") and meta["eval_episodes"] >= 64
+    assert meta["eval_success_sampled"] >= 0.9 and meta["random_success"] == 0.0
+    assert all(not s.deterministic for s in settings.SETTINGS.values() if s.policy == name)
+
+
 @pytest.fixture(scope="module")
 def resumed_pointmass(tmp_path_factory):
     """Two calls of pointmass training on one --state-dir: 10 PPO steps, then to 20 (2,560 env steps each)."""

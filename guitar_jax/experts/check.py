@@ -35,7 +35,8 @@ def check(name: str, episodes: int = 32, seed: int = 0, deterministic: bool = Tr
     ret, length, dx, success = (np.asarray(ev[f"eval/{k}"]) for k in ("returns", "lengths", "x_distances", "successes"))
     random_return = float(rand["eval/return"])
     return {
-        "name": name, "env": env.name, "actions": "mode" if deterministic else "sampled", "device": f"{jax.devices()[0].platform}", "episodes": episodes,
+        "name": name, "env": env.name, "actions": "mode" if deterministic else "sampled",
+        "device": f"{jax.devices()[0].platform}", "episodes": episodes,
         "return_mean": float(ret.mean()), "return_std": float(ret.std()), "random_return": random_return,
         "full_episodes": float(np.mean(length >= env.episode_length)), "median_length": float(np.median(length)),
         "horizon": env.episode_length, "x_distance_mean": float(dx.mean()), "success": float(success.mean()),
