@@ -38,19 +38,20 @@ from guitar_jax.brax_compat import install_brax_shim
 WARMUP_CHUNKS = 2
 
 
+def steady_chunks(sps: list[float]) -> list[float]:
+    """The chunks after the first WARMUP_CHUNKS; with no more chunks than that, the last one."""
+    return sps[WARMUP_CHUNKS:] if len(sps) > WARMUP_CHUNKS else sps[-1:]
+
+
 def steady_rate(sps: list[float]) -> float:
     """Median env steps/s of the chunks after the first WARMUP_CHUNKS, the same rule on both sides.
 
     The first chunk compiles, and Brax PPO's second compiles its epoch again (its inputs' sharding
     changes after the first under the device_put_replicated shim: 455k against ~920k env steps/s,
     H200, 2026-12-22). A median over all but the first let that chunk into Brax's figure and none
-    into ours. The median, not the mean: a burst of load on a shared CPU hits single chunks. With
-    no more chunks than WARMUP_CHUNKS, the last one.
+    into ours. The median, not the mean: a burst of load on a shared CPU hits single chunks.
     """
-    if not sps:
-        return float("nan")
-    steady = sps[WARMUP_CHUNKS:] if len(sps) > WARMUP_CHUNKS else sps[-1:]
-    return float(np.median(steady))
+    return float(np.median(steady_chunks(sps))) if sps else float("nan")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -38,8 +38,8 @@ def chunk_rates(lines) -> dict:
 
 def steady_figures(rates: list[float]) -> tuple[float, float]:
     """(steady_rate, time-weighted rate over the same chunks)."""
-    steady = rates[vs_brax.WARMUP_CHUNKS:] or rates[-1:]
-    return vs_brax.steady_rate(rates), float(len(steady) / np.sum(1.0 / np.asarray(steady)))
+    steady = np.asarray(vs_brax.steady_chunks(rates))
+    return vs_brax.steady_rate(rates), float(len(steady) / np.sum(1.0 / steady))
 
 
 def main(argv=None) -> int:
@@ -51,7 +51,7 @@ def main(argv=None) -> int:
             runs = chunk_rates(f)
     except OSError as err:
         p.error(f"cannot read {args.log}: {err}")
-    pairs = sorted({(a, s) for a, i, s in runs if (a, "ours", s) in runs and (a, "brax", s) in runs})
+    pairs = sorted({(a, s) for a, _, s in runs if (a, "ours", s) in runs and (a, "brax", s) in runs})
     if not pairs:
         p.error(f"{args.log}: no seed with both an 'ours' and a 'brax' run (lines like 'ppo ours seed 0')")
     print(f"steady = median of chunks {vs_brax.WARMUP_CHUNKS + 1}+; weighted = env steps / time over them")
