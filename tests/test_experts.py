@@ -51,8 +51,19 @@ def test_shipped_locomotion_policy_provenance_beats_random(name):
     assert meta["eval_return"] > 20 * max(abs(meta["random_return"]), 1.0)
 
 
-@pytest.mark.parametrize("name", ["antmaze_umaze", "antmaze_block_expert"])
-def test_shipped_maze_experts_reach_the_goal(name):
+@pytest.mark.parametrize("name", ["ant", "humanoid"])
+def test_shipped_locomotion_experts_run_nearly_full_episodes(name):
+    """The experts of the paper's Ant and Humanoid settings (150M env steps, 2026-12-22): their GPU
+    evaluation's mean episode length is near the 1000-step horizon (ant 962, humanoid 992)."""
+    from guitar_jax.data import load_named_policy
+
+    meta = load_named_policy(name).meta
+    assert meta["env_steps"] >= 150_000_000 and meta["eval_episodes"] >= 64
+    assert meta["eval_episode_length"] >= 950
+
+
+@pytest.mark.parametrize("name", ["antmaze_umaze", "antmaze_block_expert", "antmaze_block"])
+def test_shipped_maze_policies_reach_the_goal(name):
     """Their GPU evaluation (64 episodes) with sampled actions, the mode the maze settings collect with."""
     from guitar_jax.data import load_named_policy, settings
     from guitar_jax.envs import make_env
