@@ -156,7 +156,8 @@ def _program(cfg: Config):
     if cfg.algo in ("bc", "bc_mix"):
         return exp, None, None, None, None, 0
     algo = irl.make(cfg, exp.env, exp.expert, exp.resets)
-    per_eval = max(1, round(cfg.eval_every / algo.env_steps_per_iteration))
+    # A run shorter than eval_every is one period of its own length, not rounded up to eval_every.
+    per_eval = max(1, min(round(cfg.eval_every / algo.env_steps_per_iteration), algo.iterations))
     init = jax.jit(jax.vmap(algo.init))
     evaluator = jax.jit(jax.vmap(make_evaluator(exp.env, algo.network, cfg.eval_episodes)))
 

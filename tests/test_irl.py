@@ -93,6 +93,15 @@ def _metrics(run_dir):
     return [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
 
 
+def test_a_run_shorter_than_eval_every_runs_its_own_length(pointmass_data):
+    # --steps 20480 with eval_every 100,000: one period of 2 iterations (20,480 env steps), where the
+    # period used to round up to eval_every's 10 iterations, 5x the steps asked for.
+    cfg = small_config("mm", steps=20_480, eval_every=100_000)
+    _, algo, _, _, _, per_eval = run_lib._program(cfg)
+    assert algo.env_steps_per_iteration == 10_240 and algo.iterations == 2
+    assert per_eval == 2
+
+
 def test_resume_with_another_config_says_what_differs(tmp_path):
     cfg = small_config("mm")
     (tmp_path / "config.json").write_text(cfg.to_json())
