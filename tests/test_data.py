@@ -56,6 +56,14 @@ def test_round_trip_is_exact(tmp_path, goal):
     assert_same(ds, Dataset.load(ds.save(tmp_path / "plain")))
 
 
+def test_saved_file_has_a_plain_files_mode(tmp_path):
+    # The temp file behind the atomic write is 0600; the dataset gets the mode open() would give it.
+    path = synthetic().save(tmp_path / "d.npz")
+    plain = tmp_path / "plain.bin"
+    plain.write_bytes(b"")
+    assert path.stat().st_mode & 0o777 == plain.stat().st_mode & 0o777
+
+
 def test_file_is_plain_npz_without_pickle(tmp_path):
     path = synthetic().save(tmp_path / "d.npz")
     with np.load(path, allow_pickle=False) as npz:

@@ -45,6 +45,13 @@ _GOAL = ("goal", (_FLOAT, ("goal_size",)))
 _META_KEY = "meta"
 
 
+def _umask() -> int:
+    """The process's umask (os.umask can only be read by setting it)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 class DatasetError(ValueError):
     """A dataset file or array set that is unreadable or inconsistent; the message names both."""
 
@@ -204,6 +211,7 @@ class Dataset:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         try:
+            os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes it 0600; give it a plain file's mode
             with os.fdopen(fd, "wb") as handle:
                 # np.savez on a file object never appends ".npz" to the name.
                 np.savez(handle, **self.arrays(), **{_META_KEY: np.array(self.meta.to_json())})
