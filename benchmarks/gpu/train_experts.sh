@@ -18,7 +18,7 @@ export GUITAR_JAX_KEEP_XLA_FLAGS=1
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/log-$tag.txt"
 for n in $names; do
   # --save-every 120: a call taken back mid-run still returns the state of at most 2 min before.
-  python3 -u -m guitar_jax.experts.train "$n" --time-budget "$budget" --out "$OUT/params" --state-dir "$OUT/state" \
+  python3 -u -m guitar_jax.experts.train "$n" ${STEPS:+--steps $STEPS} --time-budget "$budget" --out "$OUT/params" --state-dir "$OUT/state" \
     --save-every 120 2>&1 \
     | grep -v "Failed to import warp" | tee -a "$OUT/log-$tag.txt"
   (cd "$OUT/params" && tar -czf "$OUT/experts-$tag.tgz" .)  # after each, so a timeout keeps the finished ones
