@@ -1,4 +1,4 @@
-"""The tanh-Gaussian policy shared by SAC, PPO and BC, and its file format.
+"""The tanh-Gaussian policy shared by SAC, PPO and BC, TD3+BC's deterministic actor, and their file format.
 
 A policy is a static `PolicyNetwork` (sizes) plus a `PolicyParams` pytree (observation
 normaliser and network weights), so that params vmap over seeds and save as one file.
@@ -127,7 +127,39 @@ class SDEPolicyNetwork(PolicyNetwork):
         return jnp.tanh(mean + jnp.einsum("bl,bla->ba", latent, matrices))
 
 
-NETWORKS = {cls.__name__: cls for cls in (PolicyNetwork, SDEPolicyNetwork)}
+@dataclasses.dataclass(frozen=True)
+class DeterministicPolicyNetwork(PolicyNetwork):
+    """TD3's deterministic actor a = tanh(MLP(normalise(obs))) in the shared PolicyParams format.
+
+    Its behaviour policy (`sample`, used by collectors and the IRL learner episodes) is TD3's
+    exploration: Gaussian noise of std `exploration_std` added to the action, then clipped to
+    [-1, 1]. It has no tanh-Gaussian `distribution`, so SAC, PPO and the likelihood BC cannot
+    train it; `mode` is the policy that is evaluated.
+    """
+
+    exploration_std: float = 0.1
+
+    @property
+    def module(self):
+        return mlp(self.hidden, self.action_size, self.activation)
+
+    def distribution(self, params: PolicyParams, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        raise TypeError("DeterministicPolicyNetwork (TD3+BC's actor) has no tanh-Gaussian distribution; "
+                        "use mode() for its action and sample() for its exploration noise")
+
+    def mode(self, params: PolicyParams, obs: jax.Array) -> jax.Array:
+        x = running_statistics.normalize(obs, params.normalizer)
+        return jnp.tanh(self.module.apply(params.network, x))
+
+    def sample_from_noise(self, params: PolicyParams, obs: jax.Array, noise: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """clip(mode + exploration_std * noise, -1, 1) for standard normal noise [..., act], and the
+        log-density [...] of the Gaussian action before the clip (the clip puts mass on the bounds)."""
+        std = self.exploration_std
+        log_prob = jnp.sum(-0.5 * jnp.square(noise) - jnp.log(std) - 0.5 * jnp.log(2.0 * jnp.pi), axis=-1)
+        return jnp.clip(self.mode(params, obs) + std * noise, -1.0, 1.0), log_prob
+
+
+NETWORKS = {cls.__name__: cls for cls in (PolicyNetwork, SDEPolicyNetwork, DeterministicPolicyNetwork)}
 
 
 def save_policy(path: str | Path, network: PolicyNetwork, params: PolicyParams, meta: dict | None = None) -> None:
