@@ -464,7 +464,8 @@ def make(cfg: TD3BCConfig, env, reward_fn: RewardFn | None = None, reward_params
 
     def pretrain_bc(state: TD3BCState, data: Transition, key: jax.Array, steps: int):
         """`steps` (static) BC pretraining steps on data [N] (e.g. `Dataset.transitions()`), relabelled
-        with state.reward_params; the normaliser first takes in data's states. -> (state, metrics)."""
+        with state.reward_params; the normaliser first takes in data's states (on every call: a
+        pretraining split into calls on the same data keeps its mean and std). -> (state, metrics)."""
         if not (isinstance(steps, int) and steps > 0):
             raise ValueError(f"pretrain_bc steps must be a positive int (static under jit), got {steps!r}")
         if data.obs.shape[-1] != obs_size or data.action.shape[-1] != action_size:
