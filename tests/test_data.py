@@ -380,3 +380,22 @@ def test_cli_collect_and_info(pm, tmp_path, capsys):
     assert main(["collect", "--policy", "no_such_expert", "--env", "pointmass", "--n", "10", "--out",
                  str(tmp_path / "x.npz")]) == 2
     assert "Shipped experts" in capsys.readouterr().err
+
+
+def test_hopper_finite_setting_matches_the_paper_and_names_its_training_command(tmp_path, monkeypatch):
+    """Appendix E: 600 expert pairs, offline tremble 0.05; BC roll-in resets (appendix F). With no
+    hopper policy shipped, the data stops with the error that names the recipe's command."""
+    from guitar_jax.config import load_config
+    from guitar_jax.data import collection as collect_mod
+    from guitar_jax.data import settings
+
+    found = settings.settings_for("hopper")
+    expert, offline = found["expert"], found["offline"]
+    assert (expert.n, expert.take, expert.tremble, expert.policy, expert.env) == (600, 600, 0.0, "hopper", "hopper")
+    assert (offline.tremble, offline.policy, offline.deterministic) == (0.05, "hopper", True)
+    cfg = load_config("guitar", "hopper", "cpu")
+    assert (cfg.expert_data, cfg.offline_data) == ("hopper_finite_expert", "hopper_finite_offline")
+    assert (cfg.expert_policy, cfg.realizable_policy, cfg.reset_mode, cfg.reset) == ("hopper", "hopper", "bc_rollin", "mix")
+    monkeypatch.setattr(collect_mod, "EXPERTS_DIR", tmp_path / "no_params")
+    with pytest.raises(FileNotFoundError, match=r"policy 'hopper' not found.*python -m guitar_jax\.experts\.train hopper`"):
+        settings.get_dataset("hopper_finite_expert", cache_root=tmp_path)

@@ -103,7 +103,7 @@ def test_spec_naming_missing_joint_names_file_and_field(tmp_path, monkeypatch):
         load_spec("few")
 
 
-@pytest.mark.parametrize("name,warmup", [("ant", 10), ("humanoid", 14)])
+@pytest.mark.parametrize("name,warmup", [("ant", 10), ("humanoid", 14), ("hopper", 15)])
 def test_mjx_step_matches_native_mujoco(name, warmup):
     """Same state, same controls: MJX (float32) vs mujoco.mj_step (float64), Newton solver both.
 
@@ -209,7 +209,7 @@ def test_maze_contact_limit_leaves_the_accelerations_unchanged():
     np.testing.assert_allclose(b, a, rtol=1e-4, atol=1e-4 * (1.0 + np.abs(a).max()))
 
 
-@pytest.mark.parametrize("name", ["pointmass", "ant_long_legs", "humanoid_long_thigh", "antmaze_block",
+@pytest.mark.parametrize("name", ["pointmass", "ant_long_legs", "humanoid_long_thigh", "hopper", "antmaze_block",
                                   "antmaze_block_expert", "antmaze_time"])
 def test_smoke(name):
     env = gj.make_env(name)
@@ -221,6 +221,48 @@ def test_smoke(name):
     assert jax.tree.structure(r0) == jax.tree.structure(s)
     for x, y in zip(jax.tree.leaves(r0), jax.tree.leaves(s)):
         assert (x.shape, x.dtype, x.weak_type) == (y.shape, y.dtype, y.weak_type)
+
+
+class _Data:
+    """A stand-in for mjx.Data where a task reads only qpos and qvel."""
+
+    def __init__(self, qpos, qvel=None):
+        self.qpos = jnp.asarray(qpos, jnp.float32)
+        self.qvel = jnp.zeros_like(self.qpos) if qvel is None else jnp.asarray(qvel, jnp.float32)
+
+
+def test_hopper_follows_gymnasium_v5_reward_termination_and_observation():
+    """Hand-placed states: forward 0.016 m in dt 0.008 s is 2 m/s; |a|^2 = 0.75 costs 7.5e-4;
+    the healthy bonus 1 is paid only while healthy (v5); each health bound ends the episode."""
+    env = gj.make_env("hopper")
+    task = env.task
+    assert env.dt == pytest.approx(0.008) and task.z_offset == pytest.approx(1.25)
+    assert (env.observation_size, env.action_size, env.episode_length) == (11, 3, 1000)
+    action = jnp.full(3, 0.5)
+    before = _Data([0.0, 0.0, 0.1, -0.3, -0.2, 0.1])
+
+    def step_to(qpos, qvel=None):
+        r, term, m, _ = task.reward(before, _Data(qpos, qvel), action, action, {}, env.dt)
+        return float(r), float(term), m
+
+    r, term, m = step_to([0.016, 0.0, 0.1, -0.3, -0.2, 0.1])
+    assert r == pytest.approx(2.0 + 1.0 - 7.5e-4, abs=1e-5) and term == 0.0
+    assert float(m["reward/forward"]) == pytest.approx(2.0, abs=1e-5) and float(m["reward/ctrl"]) == pytest.approx(-7.5e-4)
+    for qpos, qvel in [([0.016, 0.0, 0.25, 0, 0, 0], None),     # torso angle 0.25 > 0.2
+                       ([0.016, 0.0, -0.21, 0, 0, 0], None),    # angle < -0.2
+                       ([0.016, -0.6, 0.0, 0, 0, 0], None),     # height 1.25 - 0.6 = 0.65 < 0.7
+                       ([0.016, 0.0, 0.0, 0, 0, 0], [0, 0, 0, 150.0, 0, 0])]:  # |qvel| > 100
+        r, term, m = step_to(qpos, qvel)
+        assert term == 1.0 and r == pytest.approx(2.0 - 7.5e-4, abs=1e-5) and float(m["reward/healthy"]) == 0.0
+    # Height above 0.7 counts, however high (healthy_z_range's upper end is inf).
+    assert step_to([0.016, 5.0, 0.0, 0, 0, 0])[1] == 0.0
+    # Observation: torso height, qpos[2:], qvel clipped to +-10.
+    obs = task.observation(_Data([3.0, -0.1, 0.05, -0.3, -0.2, 0.1], [20.0, -1.0, 0.5, -30.0, 2.0, 0.0]), None)
+    np.testing.assert_allclose(obs, [1.15, 0.05, -0.3, -0.2, 0.1, 10.0, -1.0, 0.5, -10.0, 2.0, 0.0], atol=1e-6)
+    # Start: qpos and qvel within +-5e-3 of Brax's standing pose (all zeros, torso at 1.25 m).
+    qpos, qvel, _ = jax.vmap(task.start)(jax.random.split(jax.random.key(0), 256))
+    assert float(jnp.abs(qpos).max()) <= 5e-3 and float(jnp.abs(qvel).max()) <= 5e-3
+    assert float(jnp.abs(qpos).max()) > 4e-3 and float(jnp.abs(qvel).max()) > 4e-3
 
 
 def test_block_maze_rewards_by_hallway():

@@ -197,7 +197,7 @@ def test_config_saved_before_learner_terminations_keeps_its_terminations():
 def test_locomotion_settings_shift_the_reward_and_mazes_do_not():
     """configs/envs.toml: a fall must not pay (reward_shift learner_max) on the locomotion settings;
     a maze's termination is its success, so the mazes keep r = -f; so does an old run folder."""
-    for env in ("ant_long_legs", "humanoid_long_thigh", "ant", "humanoid"):
+    for env in ("ant_long_legs", "humanoid_long_thigh", "ant", "humanoid", "hopper"):
         assert load_config("guitar", env, "cpu").reward_shift == "learner_max", env
     for env in ("antmaze_block", "antmaze_time", "pointmass"):
         assert load_config("guitar", env, "cpu").reward_shift == "none", env
@@ -215,7 +215,7 @@ def test_gpu_preset_loads_for_every_setting_and_its_learner_samples_fit_the_ppo_
     from guitar_jax.irl.loop import rollout_learner_envs, solver_calls_per_disc_update
 
     assert "gpu" in presets()
-    assert len(irl_settings()) == 7
+    assert len(irl_settings()) == 8
     for env in irl_settings():
         for algo in ALGOS:
             load_config(algo, env, "gpu")

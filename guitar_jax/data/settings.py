@@ -7,7 +7,7 @@ cache key includes the setting, the env's model fingerprint and the policy file'
 model or a retrained expert never serves stale data.
 
 Shipped expert names are the env they were trained on (`guitar_jax/experts/params/<env>.msgpack`):
-pi_E of the default morphology is "ant"/"humanoid", pi* of the learner's morphology is
+pi_E of the default morphology is "ant"/"humanoid"/"hopper", pi* of the learner's morphology is
 "ant_long_legs"/"humanoid_long_thigh", the maze experts are "antmaze_block_expert" (expert's map),
 "antmaze_block" (learner's map, pi*) and "antmaze_umaze".
 """
@@ -90,6 +90,10 @@ _SETTINGS = (
                    tremble=0.05, seed=1, num_envs=25, note="appendix E: tremble 0.05 for Humanoid"),
     DatasetSetting("humanoid_finite_offline_p025", "humanoid", "offline", "humanoid", "humanoid", n=25_000,
                    tremble=0.25, seed=1, num_envs=25, note="public code's tremble 0.25 for Humanoid"),
+    DatasetSetting("hopper_finite_expert", "hopper", "expert", "hopper", "hopper", n=600, take=600, seed=0,
+                   num_envs=1, note="appendix E: 600 expert (s, a) pairs for Hopper"),
+    DatasetSetting("hopper_finite_offline", "hopper", "offline", "hopper", "hopper", n=25_000, tremble=0.05,
+                   seed=1, num_envs=25, note="appendix E: tremble 0.05 for Hopper; 25k transitions as for Ant"),
     # Dynamics (morphology) setting: expert on the default body, offline from pi* on the learner's.
     DatasetSetting("ant_long_legs_expert", "ant_long_legs", "expert", "ant", "ant", n=100_000, seed=0,
                    note="appendix E: 100k expert (s, a) on the default Ant"),

@@ -7,7 +7,7 @@ from typing import Any
 
 from guitar_jax.paths import data_dir
 
-TASK_KINDS = ("ant", "humanoid", "maze", "reach")
+TASK_KINDS = ("ant", "hopper", "humanoid", "maze", "reach")
 _TOP_KEYS = {"description", "model", "base", "task", "physics", "maze", "edit"}
 _TASK_KEYS = {"kind", "episode_length"}
 _PHYSICS_KEYS = {"substeps", "iterations", "ls_iterations", "max_contact_points"}

@@ -4,7 +4,8 @@ Every function is pure and unbatched; `MjxEnv` calls them around the physics.
 
 Locomotion follows Brax's `ant` / `humanoid` (mjx backend) rewards and terminations; the
 humanoid observation is gymnasium's Humanoid-v5 without contact forces (qpos[2:], qvel,
-cinert[1:], cvel[1:], qfrc_actuator[6:]). As in gymnasium and Brax, derived quantities after a
+cinert[1:], cvel[1:], qfrc_actuator[6:]). The hopper is Brax's model with gymnasium Hopper-v5's
+observation, reward and termination. As in gymnasium and Brax, derived quantities after a
 step (cinert, cvel, xipos) are those MuJoCo computed at the start of the last substep.
 """
 
@@ -125,6 +126,59 @@ class HumanoidRun(Task):
 
 
 @dataclasses.dataclass(frozen=True)
+class HopperRun(Task):
+    """Gymnasium Hopper-v5 on Brax's hopper.xml: x-velocity + 1 healthy - 1e-3 |a|^2, ends when unhealthy.
+
+    Brax's model moves the rootz slide from the floor to the torso (z = z_offset + qpos[1]) where
+    gymnasium's has ref = 1.25 (z = qpos[1]); the observation and the health test use the torso
+    height, so both read as gymnasium's. Observation [11]: height, qpos[2:] (torso angle and the
+    three joints), qvel clipped to +-10. Healthy: height > 0.7, |torso angle| < 0.2 and every entry
+    of (qpos[2:], qvel) (unclipped) inside (-100, 100). As in v5 (not v4) the healthy reward is paid
+    only while healthy, so the terminal step earns none.
+    """
+
+    z_offset: float = 1.25
+    healthy_z: tuple[float, float] = (0.7, float("inf"))
+    healthy_angle: tuple[float, float] = (-0.2, 0.2)
+    healthy_state: tuple[float, float] = (-100.0, 100.0)
+    forward_weight: float = 1.0
+    ctrl_weight: float = 1e-3
+    healthy_reward: float = 1.0
+    reset_noise: float = 5e-3
+    metric_names: tuple[str, ...] = ("reward/forward", "reward/healthy", "reward/ctrl", "x_position", "x_velocity")
+
+    def start(self, key):
+        k1, k2 = jax.random.split(key)
+        nq = self.init_qpos.shape[0]
+        lo, hi = -self.reset_noise, self.reset_noise
+        qpos = jnp.asarray(self.init_qpos, F32) + jax.random.uniform(k1, (nq,), F32, lo, hi)
+        qvel = jax.random.uniform(k2, (nq,), F32, lo, hi)  # planar: nv == nq
+        return qpos, qvel, self.default_goal(key)
+
+    def observation(self, data, goal):
+        height = data.qpos[1:2] + self.z_offset
+        return jnp.concatenate([height, data.qpos[2:], jnp.clip(data.qvel, -10.0, 10.0)]).astype(F32)
+
+    def healthy(self, qpos: jax.Array, qvel: jax.Array) -> jax.Array:
+        """Gymnasium's is_healthy on qpos [6], qvel [6] -> [] bool."""
+        z, angle = qpos[1] + self.z_offset, qpos[2]
+        state = jnp.concatenate([qpos[2:], qvel])
+        ok = jnp.all((state > self.healthy_state[0]) & (state < self.healthy_state[1]))
+        ok &= (z > self.healthy_z[0]) & (z < self.healthy_z[1])
+        return ok & (angle > self.healthy_angle[0]) & (angle < self.healthy_angle[1])
+
+    def reward(self, data0, data, ctrl, action, info, dt):
+        velocity = (data.qpos[0] - data0.qpos[0]) / dt
+        forward = self.forward_weight * velocity
+        ctrl_cost = self.ctrl_weight * jnp.sum(jnp.square(action))
+        healthy = self.healthy(data.qpos, data.qvel).astype(F32)
+        alive = self.healthy_reward * healthy
+        metrics = {"reward/forward": forward, "reward/healthy": alive, "reward/ctrl": -ctrl_cost,
+                   "x_position": data.qpos[0], "x_velocity": velocity}
+        return (forward + alive - ctrl_cost).astype(F32), 1.0 - healthy, metrics, {}
+
+
+@dataclasses.dataclass(frozen=True)
 class MazeNavigate(Task):
     """Ant maze: sparse reward on success, which ends the episode; goal (x, y) in the observation.
 
@@ -215,6 +269,12 @@ class Reach(Task):
         return reward.astype(F32), _zero(), {"goal_distance": distance}, {}
 
 
+def _slide_origin_z(model: mujoco.MjModel, joint: str) -> float:
+    """World z of a root slide joint's body at qpos = 0 (Brax's hopper: the torso's 1.25 m)."""
+    body = model.jnt_bodyid[model.joint(joint).id]
+    return float(model.body_pos[body][2] + model.jnt_pos[model.joint(joint).id][2])
+
+
 def make_task(spec: VariantSpec, model: mujoco.MjModel) -> Task:
     init_qpos = np.array(model.qpos0, np.float32)
     numeric = {model.numeric(i).name: np.array(model.numeric(i).data) for i in range(model.nnumeric)}
@@ -224,6 +284,8 @@ def make_task(spec: VariantSpec, model: mujoco.MjModel) -> Task:
         return AntRun(init_qpos=init_qpos)
     if spec.task == "humanoid":
         return HumanoidRun(init_qpos=init_qpos, body_mass=np.array(model.body_mass, np.float32))
+    if spec.task == "hopper":
+        return HopperRun(init_qpos=init_qpos, z_offset=_slide_origin_z(model, "rootz"))
     if spec.task == "reach":
         return Reach(init_qpos=init_qpos)
     maze = spec.maze

@@ -2,6 +2,9 @@
 
 Locomotion recipes are Brax's published PPO settings for Ant and Humanoid (brax/training/
 learner configs): 4096 / 2048 envs, unroll 5 / 10, 32 minibatches, reward scale 10 / 0.1.
+Brax publishes no PPO setting for Hopper (its training notebook gives Hopper only a SAC one), so
+the hopper recipe takes the Ant one: the same kind of task (forward velocity + healthy bonus,
+termination on a fall, 1000 steps) with rewards of the same order per step.
 Maze recipes add potential-based shaping (experts/shaping.py) and exploring starts along the
 start-goal path, because the sparse success reward alone is not found within a GPU-minute budget.
 """
@@ -49,6 +52,9 @@ RECIPES: dict[str, Recipe] = {
     # above z = 1); 150M is ~175 s (ant, 860k steps/s) and ~425 s (humanoid, 355k steps/s) on an H200.
     "ant": Recipe("ant", 150_000_000, 4096, _ANT_PPO),
     "ant_long_legs": Recipe("ant_long_legs", 150_000_000, 4096, _ANT_PPO),
+    # Hopper (finite-data setting): 100M env steps. Its MJX step costs what Ant's does (5.2k against
+    # 5.5k env steps/s, 256 envs, 2 CPU cores), so ~150 s at Ant's H100 rate plus the compile.
+    "hopper": Recipe("hopper", 100_000_000, 4096, _ANT_PPO),
     "humanoid": Recipe("humanoid", 150_000_000, 2048, _HUMANOID_PPO),
     "humanoid_long_thigh": Recipe("humanoid_long_thigh", 150_000_000, 2048, _HUMANOID_PPO),
     # Maze experts (success >= 90% wanted), shaped, with exploring starts. 2026-12-15, H100
