@@ -265,25 +265,95 @@ def test_hopper_follows_gymnasium_v5_reward_termination_and_observation():
     assert float(jnp.abs(qpos).max()) > 4e-3 and float(jnp.abs(qvel).max()) > 4e-3
 
 
-def test_block_maze_rewards_by_hallway():
-    """Entering the goal cell pays 1.0 after the top hallway, 0.9 after the bottom one."""
-    env = gj.make_env("antmaze_block_expert")
-    task = env.task
-    goal = jnp.asarray(task.goal_xy)
+def _maze_data(xy):
+    """A maze torso at (x, y), the rest of qpos zero (only qpos[:2] enters the maze reward)."""
+    return _Data(np.concatenate([np.asarray(xy, np.float32), np.zeros(13, np.float32)]))
 
-    class D:  # only qpos is read by the maze reward
-        def __init__(self, xy):
-            self.qpos = jnp.concatenate([jnp.asarray(xy, jnp.float32), jnp.zeros(13)])
 
-    for via, expected in [((4.0, -4.0), 1.0), ((4.0, 4.0), 0.9)]:
-        info = {"goal": goal, "hallway": jnp.int32(-1)}
-        _, _, _, upd = task.reward(None, D(via), None, None, info, env.dt)
-        info = {**info, **upd}
-        r, term, _, _ = task.reward(None, D(goal), None, None, info, env.dt)
-        assert float(r) == pytest.approx(expected) and float(term) == 1.0
-    r, term, _, _ = task.reward(None, D((0.0, 0.0)), None, None, {"goal": goal, "hallway": jnp.int32(0)}, env.dt)
-    assert float(r) == 0.0 and float(term) == 0.0
-    assert math.isclose(task.goal_xy[0], 8.0) and math.isclose(task.goal_xy[1], 0.0)
+def test_time_maze_scores_progress_along_the_maze_and_the_realizable_goal():
+    """U-maze geodesic by hand (4 m cells, start cell centre 24 m from the goal; tests/test_shaping.py):
+    progress (0, 0) -> (1, 0) is 1 m; the realizable goal is 2.5 m along; at (6.5, 0), in the corner
+    cell, d aims at the next centre (8, 4): 12 + |(-1.5, -4)|; from (0, 1.5), d = 20 + |(-4, 1.5)|,
+    onto the wall between the start and goal corridors, (0, 4), d aims back at the start cell: 24 + 4."""
+    env = gj.make_env("antmaze_time")
+    task, goal = env.task, jnp.asarray(env.task.goal_xy)
+    assert (task.score, task.realizable_progress, task.start_distance) == ("progress", 2.5, 24.0)
+
+    def step(a, b):
+        r, term, m, _ = task.reward(_maze_data(a), _maze_data(b), None, None, {"goal": goal}, env.dt)
+        return float(r), float(term), float(m["success"]), float(m["progress"])
+
+    assert step((0.0, 0.0), (1.0, 0.0)) == pytest.approx((1.0, 0.0, 0.0, 1.0))
+    assert step((1.0, 0.0), (0.0, 0.0)) == pytest.approx((-1.0, 0.0, 0.0, 0.0))
+    assert step((2.0, 0.0), (2.6, 0.0)) == pytest.approx((0.6, 0.0, 1.0, 2.6), abs=1e-5)
+    corner = 24.0 - (12.0 + math.hypot(1.5, 4.0))
+    assert step((6.5, 0.0), (6.5, 0.0))[2:] == pytest.approx((1.0, corner), abs=1e-5)
+    r, _, success, progress = step((0.0, 1.5), (0.0, 4.0))
+    assert (success, progress) == (0.0, pytest.approx(-4.0)) and r == pytest.approx(20.0 + math.hypot(4.0, 1.5) - 28.0)
+    # The far goal still ends the episode (it cannot be reached within T = 50 from the start).
+    assert step((0.3, 8.0), (0.0, 8.0))[1] == 1.0
+    # The U-maze itself keeps its sparse success reward.
+    umaze = gj.make_env("antmaze_umaze").task
+    r, term, m, _ = umaze.reward(_maze_data((0.0, 0.0)), _maze_data((0.2, 8.0)), None, None, {"goal": goal}, env.dt)
+    assert (float(r), float(term), float(m["success"])) == (1.0, 1.0, 1.0)
+
+
+def test_umaze_expert_scores_above_random_on_the_time_maze():
+    """The shipped umaze expert, sampling its actions as the maze settings do, against uniform random
+    actions, 32 episodes each of T = 50 from the start states (measured: expert 2.7-3.2 m and about
+    half its episodes at the realizable goal; random 0.1 m)."""
+    from guitar_jax.data import load_named_policy
+    from guitar_jax.evaluate import make_joint_evaluator
+
+    env = gj.make_env("antmaze_time")
+    expert = load_named_policy("antmaze_umaze")
+    evaluate = make_joint_evaluator(env, (expert.network, None), 32, deterministic=False)
+    ev, rnd = jax.device_get(evaluate((expert.params, None), jax.random.split(jax.random.key(3), 2)))
+    assert float(ev["eval/return"]) > 1.5 and abs(float(rnd["eval/return"])) < 0.75, (ev["eval/return"], rnd["eval/return"])
+    assert float(ev["eval/success"]) >= 0.25 and float(rnd["eval/success"]) <= 0.1, (ev["eval/success"], rnd["eval/success"])
+    assert float(ev["eval/episode_length"]) == 50.0
+
+
+@pytest.mark.parametrize("hallway_y,expected", [(-4.0, 1.0), (4.0, 0.9)])
+def test_block_maze_pays_by_the_hallway_crossed_to_the_goal_line(hallway_y, expected):
+    """The learner's map: an ant placed in the top (y = -4) or bottom (y = +4) hallway, left of the
+    goal line x = 4.0, scores nothing there; moved past the line it succeeds and ends the episode
+    with 1.0 after the top hallway, 0.9 after the bottom one (info["hallway"] carries which)."""
+    env, reset, step = jitted("antmaze_block")
+    assert (env.task.success, env.task.goal_line_x) == ("goal_line", 4.0)
+    s = reset(jax.random.key(0))
+    qpos = np.asarray(s.pipeline_state.qpos).copy()
+    qpos[:2] = 2.5, hallway_y
+    s = jax.jit(env.reset_to)(qpos, np.zeros(env.nv, np.float32), jnp.int32(0), jax.random.key(1), s.info["goal"])
+    assert int(s.info["hallway"]) == (0 if hallway_y < 0 else 1)
+    s = step(s, jnp.zeros(8))
+    assert (float(s.reward), float(s.done), float(s.metrics["success"])) == (0.0, 0.0, 0.0)
+    qpos = np.asarray(s.pipeline_state.qpos).copy()
+    qpos[:2] = 4.5, hallway_y
+    s = step(s.replace(pipeline_state=s.pipeline_state.replace(qpos=jnp.asarray(qpos))), jnp.zeros(8))
+    assert float(s.pipeline_state.qpos[0]) >= 4.0
+    assert float(s.reward) == pytest.approx(expected) and float(s.done) == 1.0 and float(s.metrics["success"]) == 1.0
+
+
+def test_block_maze_goal_line_by_hand():
+    """The block mazes' task on hand-placed torsos: the line x >= 4 (not the goal cell) is success;
+    the hallway seen last sets the reward; with none seen (a reset past the block) the lower one."""
+    for name in ("antmaze_block", "antmaze_block_expert"):
+        task = gj.make_env(name).task
+        goal = jnp.asarray(task.goal_xy)
+        assert task.goal_xy == pytest.approx((8.0, 0.0)) and task.hallway_rows == (1, 3)
+        for via, expected in [((2.5, -4.0), 1.0), ((2.5, 4.0), 0.9)]:
+            info = {"goal": goal, "hallway": jnp.int32(-1)}
+            r, term, _, upd = task.reward(None, _maze_data(via), None, None, info, 0.05)
+            assert (float(r), float(term)) == (0.0, 0.0)
+            info = {**info, **upd}
+            for past in [(4.0, via[1]), (7.0, 0.0)]:  # on the line in the hallway; in the goal column
+                r, term, m, _ = task.reward(None, _maze_data(past), None, None, info, 0.05)
+                assert (float(r), float(term), float(m["success"])) == (pytest.approx(expected), 1.0, 1.0)
+        r, term, _, _ = task.reward(None, _maze_data((3.9, -4.0)), None, None, {"goal": goal, "hallway": jnp.int32(0)}, 0.05)
+        assert (float(r), float(term)) == (0.0, 0.0)
+        r, _, _, _ = task.reward(None, _maze_data((8.0, 0.0)), None, None, {"goal": goal, "hallway": jnp.int32(-1)}, 0.05)
+        assert float(r) == pytest.approx(0.9)
 
 
 def test_import_prints_nothing_when_warp_is_not_installed():

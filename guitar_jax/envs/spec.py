@@ -11,7 +11,10 @@ TASK_KINDS = ("ant", "hopper", "humanoid", "maze", "reach")
 _TOP_KEYS = {"description", "model", "base", "task", "physics", "maze", "edit"}
 _TASK_KEYS = {"kind", "episode_length"}
 _PHYSICS_KEYS = {"substeps", "iterations", "ls_iterations", "max_contact_points"}
-_MAZE_KEYS = {"map", "scaling", "wall_height", "success", "goal_radius", "hallway_rows", "hallway_rewards"}
+_MAZE_KEYS = {"map", "scaling", "wall_height", "success", "goal_radius", "goal_line_x", "hallway_rows",
+              "hallway_rewards", "score", "realizable_progress"}
+MAZE_SUCCESS = ("goal_radius", "goal_line")
+MAZE_SCORES = ("success", "progress")
 _EDIT_TARGETS = {"joints": ("range",), "geoms": ("radius", "size"), "bodies": ("mass",)}
 
 
@@ -35,10 +38,13 @@ class MazeSpec:
     map: tuple[str, ...]
     scaling: float = 4.0
     wall_height: float = 2.0
-    success: str = "goal_radius"  # "goal_radius" | "goal_cell"
+    success: str = "goal_radius"  # "goal_radius" | "goal_line" (x >= goal_line_x, the paper's back-wall goal)
     goal_radius: float = 0.5
+    goal_line_x: float = 0.0
     hallway_rows: tuple[int, ...] = ()
     hallway_rewards: tuple[float, ...] = ()
+    score: str = "success"  # "success" (sparse reward on success) | "progress" (metres along the geodesic)
+    realizable_progress: float = 0.0  # score "progress": metres of progress that count as success
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,8 +163,11 @@ def load_spec(name: str) -> VariantSpec:
             wall_height=float(m.get("wall_height", 2.0)),
             success=m.get("success", "goal_radius"),
             goal_radius=float(m.get("goal_radius", 0.5)),
+            goal_line_x=float(m.get("goal_line_x", 0.0)),
             hallway_rows=tuple(m.get("hallway_rows", ())),
             hallway_rewards=tuple(float(r) for r in m.get("hallway_rewards", ())),
+            score=m.get("score", "success"),
+            realizable_progress=float(m.get("realizable_progress", 0.0)),
         )
         _check_maze(own_path, maze)
     return VariantSpec(
@@ -186,7 +195,12 @@ def _check_maze(path: Path, maze: MazeSpec) -> None:
     text = "".join(rows)
     if text.count("R") != 1 or text.count("G") != 1:
         raise SpecError(f"{path}: maze.map must hold exactly one R (start) and one G (goal)")
-    if maze.success not in ("goal_radius", "goal_cell"):
-        raise SpecError(f"{path}: maze.success must be 'goal_radius' or 'goal_cell', got {maze.success!r}")
+    if maze.success not in MAZE_SUCCESS:
+        raise SpecError(f"{path}: maze.success must be one of {MAZE_SUCCESS}, got {maze.success!r}")
+    if maze.score not in MAZE_SCORES:
+        raise SpecError(f"{path}: maze.score must be one of {MAZE_SCORES}, got {maze.score!r}")
+    if maze.score == "progress" and not maze.realizable_progress > 0:
+        raise SpecError(f"{path}: maze.score = 'progress' needs maze.realizable_progress > 0 (metres along the "
+                        f"geodesic from the start that count as success), got {maze.realizable_progress}")
     if len(maze.hallway_rows) != len(maze.hallway_rewards):
         raise SpecError(f"{path}: maze.hallway_rows and maze.hallway_rewards must have the same length")

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+from guitar_jax.envs import maze_geometry
 from guitar_jax.envs.build import _find, cell_center
 from guitar_jax.envs.spec import VariantSpec
 
@@ -180,23 +181,38 @@ class HopperRun(Task):
 
 @dataclasses.dataclass(frozen=True)
 class MazeNavigate(Task):
-    """Ant maze: sparse reward on success, which ends the episode; goal (x, y) in the observation.
+    """Ant maze: success ends the episode; goal (x, y) in the observation.
 
-    success "goal_radius": torso within goal_radius of the goal cell's centre (D4RL), reward 1.
-    success "goal_cell": torso inside the goal cell (the paper's back-wall goal); its reward is
-    hallway_rewards[k] for the hallway row the ant passed through last (info["hallway"]).
+    success "goal_radius": torso within goal_radius of the goal cell's centre (D4RL).
+    success "goal_line": torso x >= goal_line_x (the paper's back-wall goal of the block maze);
+    with hallway_rows, the reward is hallway_rewards[k] of the hallway row the ant passed through
+    last (info["hallway"]).
+    score "success": reward 1 (or the hallway's) on success, metrics["success"] the same event.
+    score "progress" (the time maze, whose goal lies beyond the learner's T): reward d(s) - d(s'),
+    the metres gained along the maze's geodesic d to the goal (envs/maze_geometry.py, a torso on
+    top of a wall counting as its neighbour farthest from the goal), so the return is the progress
+    of the episode; metrics["success"] is 1 once the torso is realizable_progress metres along the
+    geodesic from the start cell's centre (the realizable goal; docs/maze-scores.md).
+    metrics["progress"] is that distance along the geodesic in every maze.
     """
 
     goal_xy: tuple[float, float] = (0.0, 0.0)
     scaling: float = 4.0
     start_row: int = 0
+    start_col: int = 0
     success: str = "goal_radius"
     goal_radius: float = 0.5
+    goal_line_x: float = 0.0
     hallway_rows: tuple[int, ...] = ()
     hallway_rewards: tuple[float, ...] = ()
+    score: str = "success"
+    realizable_progress: float = 0.0
+    geodesic_target: np.ndarray = None  # [rows, cols, 2], maze_geometry.distance_table
+    geodesic_offset: np.ndarray = None  # [rows, cols]
+    start_distance: float = 0.0  # d at the start cell's centre
     reset_noise: float = 0.1
     goal_size: int = 2
-    metric_names: tuple[str, ...] = ("success", "goal_distance", "x_position", "y_position")
+    metric_names: tuple[str, ...] = ("success", "goal_distance", "progress", "x_position", "y_position")
 
     def start(self, key):
         k1, k2 = jax.random.split(key)
@@ -211,6 +227,11 @@ class MazeNavigate(Task):
 
     def observation(self, data, goal):
         return jnp.concatenate([data.qpos, data.qvel, goal]).astype(F32)
+
+    def geodesic(self, xy: jax.Array) -> jax.Array:
+        """Metres to the goal through the maze: xy [..., 2] -> [...]."""
+        return maze_geometry.geodesic(self.geodesic_target, self.geodesic_offset, self.scaling,
+                                      (self.start_row, self.start_col), xy)
 
     def _hallway(self, xy, previous):
         row = jnp.round(xy[1] / self.scaling).astype(jnp.int32) + self.start_row
@@ -230,9 +251,9 @@ class MazeNavigate(Task):
         distance = jnp.linalg.norm(xy - goal)
         updates = {}
         if self.success == "goal_radius":
-            success = distance <= self.goal_radius
+            reached = distance <= self.goal_radius
         else:
-            success = jnp.all(jnp.abs(xy - goal) <= self.scaling / 2)
+            reached = xy[0] >= self.goal_line_x
         value = jnp.ones((), F32)
         if self.hallway_rows:
             hallway = self._hallway(xy, info["hallway"])
@@ -240,9 +261,17 @@ class MazeNavigate(Task):
             rewards = jnp.asarray(self.hallway_rewards, F32)
             # A state reset mid-maze with no hallway seen yet earns the lowest hallway reward.
             value = jnp.where(hallway >= 0, rewards[jnp.maximum(hallway, 0)], jnp.min(rewards))
-        success = success.astype(F32)
-        metrics = {"success": success, "goal_distance": distance, "x_position": xy[0], "y_position": xy[1]}
-        return (success * value).astype(F32), success, metrics, updates
+        reached = reached.astype(F32)
+        d = self.geodesic(xy)
+        progress = self.start_distance - d
+        if self.score == "progress":
+            reward = self.geodesic(data0.qpos[:2]) - d
+            success = (progress >= self.realizable_progress).astype(F32)
+        else:
+            reward, success = reached * value, reached
+        metrics = {"success": success, "goal_distance": distance, "progress": progress,
+                   "x_position": xy[0], "y_position": xy[1]}
+        return reward.astype(F32), reached, metrics, updates
 
 
 @dataclasses.dataclass(frozen=True)
@@ -289,14 +318,23 @@ def make_task(spec: VariantSpec, model: mujoco.MjModel) -> Task:
     if spec.task == "reach":
         return Reach(init_qpos=init_qpos)
     maze = spec.maze
-    start_row, _ = _find(maze, "R")
+    start_row, start_col = _find(maze, "R")
+    target, offset = maze_geometry.distance_table(maze, walls="farthest")
     return MazeNavigate(
         init_qpos=init_qpos,
         goal_xy=cell_center(maze, *_find(maze, "G")),
         scaling=maze.scaling,
         start_row=start_row,
+        start_col=start_col,
         success=maze.success,
         goal_radius=maze.goal_radius,
+        goal_line_x=maze.goal_line_x,
         hallway_rows=maze.hallway_rows,
         hallway_rewards=maze.hallway_rewards,
+        score=maze.score,
+        realizable_progress=maze.realizable_progress,
+        geodesic_target=target,
+        geodesic_offset=offset,
+        start_distance=float(offset[start_row, start_col] + np.linalg.norm(target[start_row, start_col]
+                                                                           - cell_center(maze, start_row, start_col))),
     )

@@ -17,15 +17,7 @@ scale * (d(s) - d(s')), progress along the geodesic, and the shaped return
 scale * d(s_0) - (1 - gamma) * scale * sum_t gamma^t d(s_t+1) (the solver's gamma) prefers
 policies that get close to the goal soonest, the same goal as the sparse reward's.
 Here Phi(s) = -scale * d(s), with d the geodesic distance (metres) from the torso (x, y) to the
-goal through the free cells of the maze map:
-
-    d(p) = |p - target(cell(p))| + offset(cell(p))
-
-where BFS over free cells gives each cell its number of moves D to the goal cell; a free cell
-other than the goal aims at the centre of its next cell on a shortest path (offset = D_next *
-cell size), the goal cell aims at the goal itself (offset 0), and a wall or unreachable cell
-(which the torso only grazes at a wall's edge) aims at its nearest reachable free neighbour. So
-d(goal) = 0 and d(centre of a cell D moves away) = D * cell size. Observations of the maze task
+goal through the free cells of the maze map (guitar_jax/envs/maze_geometry.py). Observations of the maze task
 are qpos [15] (x, y first), qvel [14], goal [2]; everything here reads (x, y) from obs[:, :2].
 
 `path_starts` gives reset states spread over the cells of the start-goal path (exploring starts
@@ -34,7 +26,6 @@ for training only; evaluation always starts from the env's own start distributio
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 
 import chex
@@ -42,74 +33,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from guitar_jax.envs import maze_geometry
 from guitar_jax.envs.build import _find, cell_center
+from guitar_jax.envs.maze_geometry import bfs_moves, distance_table, shortest_path  # noqa: F401 (re-exported)
 from guitar_jax.envs.spec import MazeSpec
-
-_MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))  # BFS neighbour order: fixes ties between shortest paths
-
-
-def _free(maze: MazeSpec, i: int, j: int) -> bool:
-    return 0 <= i < len(maze.map) and 0 <= j < len(maze.map[0]) and maze.map[i][j] != "1"
-
-
-def bfs_moves(maze: MazeSpec) -> np.ndarray:
-    """Moves from every free cell to the goal cell, [rows, cols] int; -1 for walls and unreachable cells."""
-    rows, cols = len(maze.map), len(maze.map[0])
-    moves = np.full((rows, cols), -1, np.int64)
-    goal = _find(maze, "G")
-    moves[goal] = 0
-    queue = collections.deque([goal])
-    while queue:
-        i, j = queue.popleft()
-        for di, dj in _MOVES:
-            n = (i + di, j + dj)
-            if _free(maze, *n) and moves[n] < 0:
-                moves[n] = moves[i, j] + 1
-                queue.append(n)
-    return moves
-
-
-def shortest_path(maze: MazeSpec) -> list[tuple[int, int]]:
-    """Cells (row, col) of one shortest path from the start cell R to the goal cell G, both included."""
-    moves = bfs_moves(maze)
-    cell = _find(maze, "R")
-    if moves[cell] < 0:
-        raise ValueError(f"maze {maze.map}: the goal cannot be reached from the start")
-    path = [cell]
-    while moves[cell] > 0:
-        cell = next((cell[0] + di, cell[1] + dj) for di, dj in _MOVES
-                    if _free(maze, cell[0] + di, cell[1] + dj) and moves[cell[0] + di, cell[1] + dj] == moves[cell] - 1)
-        path.append(cell)
-    return path
-
-
-def distance_table(maze: MazeSpec) -> tuple[np.ndarray, np.ndarray]:
-    """Per cell the point to aim at, target [rows, cols, 2] (x, y in metres), and offset [rows, cols]."""
-    moves = bfs_moves(maze)
-    rows, cols = moves.shape
-    s = maze.scaling
-    target = np.zeros((rows, cols, 2), np.float32)
-    offset = np.zeros((rows, cols), np.float32)
-    worst = int(moves.max()) + 1
-    for i in range(rows):
-        for j in range(cols):
-            if moves[i, j] == 0:
-                target[i, j], offset[i, j] = cell_center(maze, i, j), 0.0
-                continue
-            if moves[i, j] > 0:  # the neighbour one move closer
-                want = lambda n: moves[n] == moves[i, j] - 1
-            else:  # wall / unreachable: the reachable neighbour closest to the goal
-                reach = [moves[i + di, j + dj] for di, dj in _MOVES if _free(maze, i + di, j + dj) and moves[i + di, j + dj] >= 0]
-                best = min(reach) if reach else None
-                want = lambda n, best=best: best is not None and moves[n] == best
-            nxt = next(((i + di, j + dj) for di, dj in _MOVES
-                        if _free(maze, i + di, j + dj) and moves[i + di, j + dj] >= 0 and want((i + di, j + dj))), None)
-            if nxt is None:  # an isolated wall cell: aim at the goal from the far end of the maze
-                target[i, j], offset[i, j] = cell_center(maze, *_find(maze, "G")), worst * s
-            else:
-                target[i, j], offset[i, j] = cell_center(maze, *nxt), moves[nxt] * s
-    return target, offset
-
 
 @dataclasses.dataclass(frozen=True)
 class MazeShaping:
@@ -118,8 +45,9 @@ class MazeShaping:
     Attributes:
       scaling: cell size in metres.
       start_cell: (row, col) of R, the origin of the world frame.
-      success: "goal_radius" (within goal_radius of the goal) or "goal_cell" (inside the goal cell).
+      success: "goal_radius" (within goal_radius of the goal) or "goal_line" (x >= goal_line_x).
       goal_radius: metres.
+      goal_line_x: metres.
       success_value: sparse reward on success; for the block mazes the hallway reward of the
         hallway that the shortest path runs through (the only way to the goal in either map).
       scale: Phi = -scale * d (per metre).
@@ -130,6 +58,7 @@ class MazeShaping:
     start_cell: tuple[int, int]
     success: str
     goal_radius: float
+    goal_line_x: float
     success_value: float
     scale: float
     gamma: float
@@ -158,7 +87,8 @@ def make_maze_shaping(maze: MazeSpec, scale: float, gamma: float):
     target, offset = distance_table(maze)
     info = MazeShaping(
         scaling=float(maze.scaling), start_cell=_find(maze, "R"), success=maze.success,
-        goal_radius=float(maze.goal_radius), success_value=success_value(maze), scale=float(scale), gamma=float(gamma),
+        goal_radius=float(maze.goal_radius), goal_line_x=float(maze.goal_line_x), success_value=success_value(maze),
+        scale=float(scale), gamma=float(gamma),
     )
     params = {"target": jnp.asarray(target), "offset": jnp.asarray(offset),
               "goal": jnp.asarray(cell_center(maze, *_find(maze, "G")), jnp.float32)}
@@ -175,27 +105,22 @@ def make_maze_shaping(maze: MazeSpec, scale: float, gamma: float):
 
 def cell_index(info: MazeShaping, params: dict, xy: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(row, col) of the map cell holding each position xy [..., 2] (metres), clipped to the map."""
-    rows, cols = params["offset"].shape
-    i = jnp.clip(jnp.round(xy[..., 1] / info.scaling).astype(jnp.int32) + info.start_cell[0], 0, rows - 1)
-    j = jnp.clip(jnp.round(xy[..., 0] / info.scaling).astype(jnp.int32) + info.start_cell[1], 0, cols - 1)
-    return i, j
+    return maze_geometry.cell_index(xy, info.scaling, info.start_cell, params["offset"].shape)
 
 
 def geodesic_distance(info: MazeShaping, params: dict, xy: jax.Array) -> jax.Array:
     """Distance d (metres) to the goal through the maze: xy [N, 2] -> [N]."""
     chex.assert_rank(xy, 2)
     chex.assert_axis_dimension(xy, 1, 2)
-    i, j = cell_index(info, params, xy)
-    return jnp.linalg.norm(xy - params["target"][i, j], axis=-1) + params["offset"][i, j]
+    return maze_geometry.geodesic(params["target"], params["offset"], info.scaling, info.start_cell, xy)
 
 
 def is_success(info: MazeShaping, params: dict, xy: jax.Array) -> jax.Array:
     """The maze task's success test on torso positions xy [N, 2] -> [N] float (1.0 on success)."""
-    delta = xy - params["goal"]
     if info.success == "goal_radius":
-        ok = jnp.linalg.norm(delta, axis=-1) <= info.goal_radius
+        ok = jnp.linalg.norm(xy - params["goal"], axis=-1) <= info.goal_radius
     else:
-        ok = jnp.all(jnp.abs(delta) <= info.scaling / 2, axis=-1)
+        ok = xy[..., 0] >= info.goal_line_x
     return ok.astype(jnp.float32)
 
 
