@@ -206,6 +206,18 @@ def test_locomotion_settings_shift_the_reward_and_mazes_do_not():
     assert config_from_dict(saved).reward_shift == "none"
 
 
+@pytest.mark.parametrize("env", ["ant_long_legs", "humanoid_long_thigh", "ant", "humanoid", "hopper"])
+def test_paper_preset_is_the_papers_protocol_on_every_locomotion_setting(env):
+    """configs/presets/paper.toml: r = -f (the cpu/gpu presets' shift is a departure), SAC with SB3's
+    conventions (actor on the just-updated critics, no observation normalisation, gSDE) at UTD 1."""
+    for algo in ("guitar", "mm", "filter"):
+        cfg = load_config(algo, env, "paper")
+        assert cfg.reward_shift == "none", (env, algo)
+        assert cfg.solver == "sac" and cfg.sac.actor_uses_updated_critic and cfg.sac.gsde, (env, algo)
+        assert not cfg.sac.normalize_observations, (env, algo)
+        assert cfg.sac.grad_steps == cfg.sac.train_freq * cfg.num_envs, (env, algo)
+
+
 def test_gpu_preset_loads_for_every_setting_and_its_learner_samples_fit_the_ppo_batch():
     """configs/presets/gpu.toml (PPO on 4,096 envs, learner_source rollout): every setting and
     algorithm loads, and the start-only envs that carry the learner samples stay within
