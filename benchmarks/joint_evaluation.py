@@ -21,7 +21,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 import guitar_jax as gj  # noqa: E402
-from guitar_jax.agents.policy import PolicyNetwork  # noqa: E402
+from guitar_jax.policy import PolicyNetwork  # noqa: E402
 from guitar_jax.config import load_config  # noqa: E402
 from guitar_jax.evaluate import make_evaluator, make_joint_evaluator  # noqa: E402
 from guitar_jax.experiment import reference_policies  # noqa: E402

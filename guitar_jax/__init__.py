@@ -4,30 +4,21 @@
     env = gj.make_env("ant_long_legs")
     cfg = gj.load_config("guitar", env="ant_long_legs", overrides={"sac.batch_size": 512})
     algo = gj.irl.make(cfg, env, expert=expert_ds, resets=gj.resets.from_dataset(offline_ds, env))
+
+Importing the package changes no state of the process. `gj.prefer_eigen_dots()`, called before
+the first JAX computation, opts into XLA:CPU's Eigen dots (faster at this package's sizes; the
+main job `python -m guitar_jax.run` calls it).
 """
 
-import importlib
-
-from guitar_jax import _xla_flags  # noqa: F401  (first: XLA reads XLA_FLAGS when JAX starts its backends)
-
-__version__ = "0.1.0"
-
-from guitar_jax._quiet_import import import_mjx_quietly  # noqa: E402
+from guitar_jax.version import __version__
+from guitar_jax._quiet_import import import_mjx_quietly
 
 import_mjx_quietly()  # before brax or our envs import it
 
+from guitar_jax import agents, checkpoint, config, data, envs, evaluate, experiment, irl, plots, resets  # noqa: E402
+from guitar_jax._xla_flags import prefer_eigen_dots  # noqa: E402
+from guitar_jax.config import load_config  # noqa: E402
 from guitar_jax.envs import list_envs, make_env  # noqa: E402
 
-# Submodules load on first use, so `import guitar_jax` stays light for env-only users.
-_LAZY = {"agents", "checkpoint", "config", "data", "envs", "evaluate", "experiment", "irl", "plots", "resets", "run"}
-
-
-def __getattr__(name):
-    if name in _LAZY:
-        return importlib.import_module(f"guitar_jax.{name}")
-    if name == "load_config":
-        return importlib.import_module("guitar_jax.config").load_config
-    raise AttributeError(f"module 'guitar_jax' has no attribute {name!r}")
-
-
-__all__ = ["__version__", "list_envs", "load_config", "make_env"]
+__all__ = ["__version__", "agents", "checkpoint", "config", "data", "envs", "evaluate", "experiment", "irl",
+           "list_envs", "load_config", "make_env", "plots", "prefer_eigen_dots", "resets"]

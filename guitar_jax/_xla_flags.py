@@ -11,9 +11,10 @@ steps/s against 104 / 94 / 101; `benchmarks/sac_update.py` 165 / 134 / 149 updat
 Humanoid 4.2k against 3.9k / 3.3k.
 Large products lose a little (2048^3), which only the discriminator's batch-4096 step has.
 
-XLA reads XLA_FLAGS when JAX starts its backends, so this runs when guitar_jax is imported, and
-only takes effect if no JAX computation ran before. It leaves XLA_FLAGS alone when it already
-names the flag (your choice wins) or when GUITAR_JAX_KEEP_XLA_FLAGS=1.
+Opt-in: call `guitar_jax.prefer_eigen_dots()` before the first JAX computation of the process
+(XLA reads XLA_FLAGS when JAX starts its backends); the main job `python -m guitar_jax.run` does.
+It leaves XLA_FLAGS alone when it already names the flag (your choice wins) or when
+GUITAR_JAX_KEEP_XLA_FLAGS=1 (to run the main job with XLA's own choice).
 """
 
 from __future__ import annotations
@@ -37,7 +38,9 @@ def _backends_started() -> bool:
 
 
 def prefer_eigen_dots() -> bool:
-    """Adds FLAG to XLA_FLAGS where that can still take effect; returns whether it did."""
+    """Adds FLAG to XLA_FLAGS where that can still take effect; returns whether it did.
+
+    Call it before the first JAX computation: afterwards the backends have read XLA_FLAGS."""
     flags = os.environ.get("XLA_FLAGS", "")
     if os.environ.get(OPT_OUT, "") not in ("", "0") or NAME in flags:
         return False
@@ -45,6 +48,3 @@ def prefer_eigen_dots() -> bool:
         return False
     os.environ["XLA_FLAGS"] = f"{flags} {FLAG}".strip()
     return True
-
-
-APPLIED = prefer_eigen_dots()

@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from guitar_jax.agents.policy import PolicyNetwork, PolicyParams
+from guitar_jax.policy import PolicyNetwork, PolicyParams
 
 
 @functools.lru_cache(maxsize=64)

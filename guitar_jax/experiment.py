@@ -8,10 +8,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-import guitar_jax as gj
 from guitar_jax import resets as resets_lib
 from guitar_jax.agents import bc
 from guitar_jax.config import Config, ConfigError
+from guitar_jax.data import get_dataset, load_named_policy
+from guitar_jax.data.settings import get_setting
+from guitar_jax.envs import make_env
 from guitar_jax.evaluate import make_joint_evaluator
 
 log = logging.getLogger(__name__)
@@ -30,9 +32,6 @@ class Experiment:
 
 
 def load_data(cfg: Config):
-    from guitar_jax.data import get_dataset, load_named_policy
-    from guitar_jax.data.settings import get_setting
-
     needs_offline = cfg.reset in ("offline", "mix") or cfg.algo == "bc_mix"
     names = [cfg.expert_data] + ([cfg.offline_data] if needs_offline else [])
     # Each setting's policy first: one not shipped fails here, not after minutes of collecting the other set.
@@ -78,7 +77,7 @@ def build_resets(cfg: Config, env, expert, offline, key):
 
 
 def setup(cfg: Config, key) -> Experiment:
-    env = gj.make_env(cfg.env)
+    env = make_env(cfg.env)
     expert, offline = load_data(cfg)
     resets = None if cfg.algo in ("bc", "bc_mix") else build_resets(cfg, env, expert, offline, key)
     return Experiment(cfg, env, expert, offline, resets)
@@ -88,8 +87,6 @@ def reference_policies(cfg: Config, env) -> list:
     """(label, policy name, network, params) of the expert and pi* named by cfg that can act on
     `env`: a policy that is not shipped, or whose network takes another observation size than
     env's, is left out."""
-    from guitar_jax.data import load_named_policy
-
     out = []
     for label, name in (("expert", cfg.expert_policy), ("pi*", cfg.realizable_policy)):
         try:

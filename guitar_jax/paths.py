@@ -21,6 +21,11 @@ def data_dir(kind: str) -> Path:
     )
 
 
+def env_names() -> list[str]:
+    """Names of the registered env variants: the specs `envs/<name>.toml`."""
+    return sorted(p.stem for p in data_dir("envs").glob("*.toml"))
+
+
 def cache_dir() -> Path:
     """User cache for generated datasets; override with GUITAR_JAX_CACHE."""
     root = os.environ.get("GUITAR_JAX_CACHE")

@@ -6,6 +6,7 @@ discriminator loss, steps per second and ETA.
 """
 
 import argparse
+import dataclasses
 import datetime
 import errno
 import functools
@@ -22,10 +23,15 @@ import jax
 import numpy as np
 from tqdm.auto import tqdm
 
-from guitar_jax import checkpoint
+from guitar_jax import checkpoint, irl
+from guitar_jax._xla_flags import prefer_eigen_dots
 from guitar_jax.config import (ALGOS, Config, ConfigError, apply_overrides, config_from_dict, diff, load_config,
                                parse_sets, valid_keys)
 from guitar_jax.evaluate import iqm, make_evaluator, standard_error
+from guitar_jax.experiment import bc_policy, reference_returns, setup
+from guitar_jax.irl.loop import auto_reset_mode
+from guitar_jax.paths import cache_dir
+from guitar_jax.plots import learning_curve
 
 log = logging.getLogger("guitar_jax.run")  # not __name__: that is "__main__" under python -m
 
@@ -37,8 +43,6 @@ def _enable_compile_cache() -> None:
     set by the caller), else in the package's cache folder. The folder's path, as a string, is
     part of every cache key on this jaxlib (JAX puts the GPU autotune folder under it into the
     compile options), so the same folder named through a symlink misses every entry."""
-    from guitar_jax.paths import cache_dir
-
     folder = jax.config.jax_compilation_cache_dir or str(cache_dir() / "xla")
     jax.config.update("jax_compilation_cache_dir", folder)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)
@@ -73,8 +77,6 @@ def _summarise(metrics: dict) -> dict:
 
 def run_bc(cfg: Config, exp, run_dir: Path, key) -> dict:
     """BC(pi_E) / BC(pi_E + pi_B): train on the data and evaluate; no interaction."""
-    from guitar_jax.experiment import bc_policy
-
     datasets = [exp.expert] + ([exp.offline] if cfg.algo == "bc_mix" else [])
     returns = []
     for s in range(cfg.seeds):
@@ -149,8 +151,6 @@ def _program(cfg: Config):
     repeated run in the same process (a notebook, the tests) needs exactly the same functions.
     Everything here follows from cfg alone (datasets are cached files, reset buffers use cfg.seed).
     """
-    from guitar_jax import irl
-    from guitar_jax.experiment import setup
 
     exp = setup(cfg, jax.random.split(jax.random.key(cfg.seed), 4)[0])
     if cfg.algo in ("bc", "bc_mix"):
@@ -179,8 +179,6 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
     its wall-clock figures (metrics' time/wall_s, the summary's wall_clock_s and references_s) go on
     counting from the earlier calls' (setup of each call included).
     """
-    from guitar_jax.experiment import reference_returns
-    from guitar_jax.plots import learning_curve
 
     t_start = time.time()
     key = jax.random.key(cfg.seed)
@@ -273,7 +271,7 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
         "expert_return": references.get("expert"), "pi_star_return": references.get("pi*"),
         "bc_return": references.get("bc"), "random_return": references.get("random"),
         "wall_clock_s": wall_before + time.time() - t_start, "references_s": references_s, "device": jax.devices()[0].device_kind,
-        "xla_flags": os.environ.get("XLA_FLAGS", ""),  # guitar_jax/_xla_flags.py sets one on CPU
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),  # main() opts into guitar_jax/_xla_flags.py
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
@@ -328,7 +326,9 @@ def resolve(args) -> tuple[Config, Path]:
                               f"resume without those options, or start a new run with them")
         return saved, args.resume
     cfg = load_config(args.algo or "guitar", args.env or "humanoid_long_thigh", args.preset or "cpu", overrides)
-    return cfg, None
+    # The run records the concrete mode: its checkpoints hold that env-state layout (the pool's
+    # pending states or none), so a resume on another backend restores the same one.
+    return dataclasses.replace(cfg, auto_reset=auto_reset_mode(cfg)), None
 
 
 class _StderrHandler(logging.StreamHandler):
@@ -356,6 +356,7 @@ def _show_stages() -> None:
 
 
 def main(argv=None) -> int:
+    prefer_eigen_dots()  # measured faster on CPU (guitar_jax/_xla_flags.py); before any JAX computation
     args = parse_args(sys.argv[1:] if argv is None else argv)
     _show_stages()
     if args.list_keys:

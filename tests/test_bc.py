@@ -7,7 +7,7 @@ import pytest
 
 from guitar_jax.agents import bc
 from guitar_jax.agents.bc import BCConfig
-from guitar_jax.agents.policy import load_policy, save_policy
+from guitar_jax.policy import load_policy, save_policy
 from guitar_jax.nets import tanh_gaussian_log_prob
 
 OBS_MEAN = np.array([1.0, -2.0, 0.5], np.float32)

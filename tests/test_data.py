@@ -222,7 +222,7 @@ def pm():
     import jax
 
     import guitar_jax as gj
-    from guitar_jax.agents.policy import PolicyNetwork
+    from guitar_jax.policy import PolicyNetwork
     from guitar_jax.data import collect
 
     env = gj.make_env("pointmass")
@@ -320,7 +320,7 @@ def test_collected_dataset_refused_for_another_model(pm, tmp_path):
 
 
 def test_policy_names_and_settings(pm, tmp_path, monkeypatch):
-    from guitar_jax.agents.policy import save_policy
+    from guitar_jax.policy import save_policy
     from guitar_jax.data import collection as collect_mod
     from guitar_jax.data import settings
 
@@ -361,7 +361,7 @@ def test_policy_names_and_settings(pm, tmp_path, monkeypatch):
 
 
 def test_cli_collect_and_info(pm, tmp_path, capsys):
-    from guitar_jax.agents.policy import save_policy
+    from guitar_jax.policy import save_policy
     from guitar_jax.data.__main__ import main
 
     policy = tmp_path / "p.msgpack"

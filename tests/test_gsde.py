@@ -11,7 +11,7 @@ import pytest
 
 import guitar_jax as gj
 from guitar_jax.agents import sac
-from guitar_jax.agents.policy import SDEPolicyNetwork, load_policy, save_policy
+from guitar_jax.policy import SDEPolicyNetwork, load_policy, save_policy
 from guitar_jax.envs.wrapper import TrainEnv
 
 from agent_helpers import make_evaluator, random_return

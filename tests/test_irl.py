@@ -13,6 +13,7 @@ from guitar_jax import checkpoint
 from guitar_jax import run as run_lib
 from guitar_jax.config import ConfigError, load_config
 from guitar_jax.evaluate import make_evaluator
+from guitar_jax.irl.loop import auto_reset_mode
 
 # A small IRL problem: PPO on 64 pointmass envs, a discriminator update every 10k env steps.
 SMALL = {"num_envs": 64, "disc_every": 10_240, "eval_every": 20_480, "eval_episodes": 16,
@@ -225,7 +226,10 @@ def test_one_seed_steps_without_vmap_so_its_conds_stay_conds():
     with pytest.raises(ConfigError, match="auto_reset"):
         small_config(auto_reset="lazy")
     # A run's config records the concrete auto-reset (its checkpoints' env-state layout): here a CPU.
-    assert small_config().auto_reset == "chunks" and small_config(auto_reset="pool").auto_reset == "pool"
+    assert auto_reset_mode(small_config()) == "chunks" and auto_reset_mode(small_config(auto_reset="pool")) == "pool"
+    assert auto_reset_mode(small_config(seeds=2, auto_reset="auto")) == "chunks"
+    cfg, _ = run_lib.resolve(run_lib.parse_args(["--env", "pointmass", "--algo", "mm"]))
+    assert cfg.auto_reset == "chunks"
 
 
 def test_reference_returns_use_reference_episodes(pointmass_data, monkeypatch):

@@ -51,7 +51,7 @@ def test_sac_splits_the_critic_input_for_wide_observations_only():
 
 def test_sample_is_sample_from_noise_of_its_own_normal_draw():
     """SAC draws a call's noise before its scan (sample_from_noise); both paths are one law."""
-    from guitar_jax.agents.policy import PolicyNetwork, SDEPolicyNetwork
+    from guitar_jax.policy import PolicyNetwork, SDEPolicyNetwork
 
     obs = jax.random.normal(jax.random.key(1), (5, 3))
     key = jax.random.key(2)

@@ -217,7 +217,7 @@ def test_bad_wrapper_arguments(env, buffer):
 def test_bc_rollin_buffer_on_a_goal_free_env():
     """from_rollin (the ant/humanoid finite-data settings' resets) on ant, whose goal is empty:
     [N, 0] goals once made its reshape divide by zero, so `python -m guitar_jax.run --env ant` failed."""
-    from guitar_jax.agents.policy import PolicyNetwork
+    from guitar_jax.policy import PolicyNetwork
     from guitar_jax.resets import from_rollin
 
     env = gj.make_env("ant")

@@ -14,8 +14,6 @@ Pure pieces for use inside another jit / scan / vmap: `init`, `update` (one grad
 given minibatch) and `step` (a `lax.scan` of minibatch steps).
 """
 
-import dataclasses
-import math
 from typing import Any
 
 import chex
@@ -26,56 +24,10 @@ import numpy as np
 import optax
 from brax.training.acme import running_statistics
 
-from guitar_jax.agents.policy import PolicyNetwork, PolicyParams
+from guitar_jax.policy import PolicyNetwork, PolicyParams
+from guitar_jax.config import BCConfig
 from guitar_jax.nets import tanh_gaussian_log_prob
 from guitar_jax.optim import make_optimizer
-
-
-@dataclasses.dataclass(frozen=True)
-class BCConfig:
-    """Behaviour cloning of a tanh-Gaussian policy by maximum likelihood.
-
-    Attributes:
-      steps: gradient steps in `train` (paper: 300k for the MuJoCo BC baselines).
-      batch_size: (s, a) pairs per gradient step, drawn uniformly with replacement.
-      lr: Adam learning rate (constant).
-      hidden: hidden widths of the policy MLP (the shared 2 x 256 by default).
-      optimistic: optimistic Adam instead of Adam (the paper uses it for RL; BC is supervised).
-      action_eps: data actions are clipped to [-1 + action_eps, 1 - action_eps] before atanh.
-      normalize_obs: fit the observation normaliser to the dataset (else identity).
-      obs_std_floor: coordinates whose dataset std is below this are centred but not scaled, so a
-        coordinate that is constant in a small dataset does not blow up at test time.
-      log_every: `train` runs this many steps per compiled chunk and logs their mean metrics.
-    """
-
-    steps: int = 300_000
-    batch_size: int = 256
-    lr: float = 3e-4
-    hidden: tuple[int, ...] = (256, 256)
-    optimistic: bool = False
-    action_eps: float = 1e-5
-    normalize_obs: bool = True
-    obs_std_floor: float = 1e-3
-    log_every: int = 10_000
-
-    def __post_init__(self):
-        try:
-            hidden = tuple(int(h) for h in self.hidden)
-        except (TypeError, ValueError):
-            raise ValueError(f"hidden must be a sequence of positive ints, got {self.hidden!r}") from None
-        object.__setattr__(self, "hidden", hidden)
-        if not hidden or any(h <= 0 for h in hidden):
-            raise ValueError(f"hidden must hold at least one positive width, got {hidden}")
-        for name in ("steps", "batch_size", "log_every"):
-            value = getattr(self, name)
-            if not (isinstance(value, int) and value > 0):
-                raise ValueError(f"{name} must be a positive int, got {value!r}")
-        if not (self.lr > 0 and math.isfinite(self.lr)):
-            raise ValueError(f"lr must be > 0 and finite, got {self.lr!r}")
-        if not 0 < self.action_eps < 1:
-            raise ValueError(f"action_eps must be in (0, 1), got {self.action_eps}")
-        if not self.obs_std_floor >= 0:
-            raise ValueError(f"obs_std_floor must be >= 0, got {self.obs_std_floor}")
 
 
 @flax.struct.dataclass

@@ -30,8 +30,6 @@ time-limit truncations (Brax zeroes those steps' advantages). The networks' acti
 Brax's (ReLU learnt pointmass and Ant clearly slower: benchmarks/ppo_variants.py, CPU, 2026-12-17).
 """
 
-import dataclasses
-import math
 from typing import Any, Callable, NamedTuple
 
 import chex
@@ -43,68 +41,14 @@ from brax.training.acme import running_statistics
 
 from guitar_jax.agents import losses
 from guitar_jax.agents.critic import ValueNet
-from guitar_jax.agents.policy import PolicyNetwork, PolicyParams
+from guitar_jax.policy import PolicyNetwork, PolicyParams
 from guitar_jax.agents.sac import RewardFn, check_reward_fn, episode_metrics
-from guitar_jax.nets import ACTIVATIONS, tanh_gaussian_log_prob
+from guitar_jax.config import PPOConfig
+from guitar_jax.nets import tanh_gaussian_log_prob
 from guitar_jax.optim import make_optimizer
 
 
-ADVANTAGES = {"gae": losses.gae, "brax": losses.lambda_return_advantage}
-
-
-@dataclasses.dataclass(frozen=True)
-class PPOConfig:
-    """PPO hyperparameters; defaults are Brax's for Ant (with num_envs = 4096 envs in the TrainEnv)."""
-
-    unroll_length: int = 5  # env steps per unroll (GAE horizon, bootstrapped at its end)
-    num_unrolls: int = 16  # consecutive unrolls per `step` (Brax: batch_size * num_minibatches / num_envs)
-    num_minibatches: int = 32  # minibatches per epoch; must divide num_unrolls * num_envs * unroll_length
-    num_updates_per_batch: int = 4  # epochs over each batch
-    gamma: float = 0.97  # discount factor
-    gae_lambda: float = 0.95  # GAE lambda
-    clip_epsilon: float = 0.3  # PPO ratio clipping
-    entropy_cost: float = 1e-2  # weight of the entropy bonus
-    vf_coef: float = 0.5  # value loss = 0.5 * vf_coef * mean((V - return)^2), as Brax
-    learning_rate: float = 3e-4  # Adam step size (one optimiser over policy and value)
-    lr_schedule: str = "constant"  # "constant" or "linear" (to 0 over total_env_steps)
-    total_env_steps: int = 50_000_000  # horizon of the linear schedule, in env transitions
-    optimistic: bool = False  # optimistic Adam instead of Adam (Brax: Adam)
-    max_grad_norm: float | None = None  # optional global-norm gradient clipping
-    reward_scale: float = 10.0  # multiplies every (relabelled) reward
-    normalize_advantages: bool = True  # per minibatch
-    normalize_observations: bool = True  # brax running_statistics, in PolicyParams.normalizer
-    policy_hidden: tuple[int, ...] = (32, 32, 32, 32)  # Brax's PPO policy
-    value_hidden: tuple[int, ...] = (256, 256, 256, 256, 256)  # Brax's PPO value network
-    # Hidden activation of both networks. Swish, as Brax's PPO: with ReLU our PPO learnt pointmass
-    # and Ant clearly slower (benchmarks/ppo_variants.py on CPU, 2026-12-17).
-    activation: str = "swish"
-    # Brax's orders (module docstring): the batch enters the observation statistics before the SGD
-    # epochs, and GAE is recomputed in every minibatch with the current value net, minibatches
-    # being whole unrolls (num_minibatches must then divide num_unrolls * num_envs).
-    normalize_first: bool = True
-    gae_per_minibatch: bool = True
-    # "brax": Brax's one-step advantage on the lambda-returns (losses.lambda_return_advantage);
-    # "gae": A = GAE(lambda). The value targets are the lambda-returns either way.
-    advantage: str = "brax"
-
-    def validate(self) -> None:
-        for name in ("unroll_length", "num_unrolls", "num_minibatches", "num_updates_per_batch", "total_env_steps"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"PPOConfig.{name} must be > 0, got {getattr(self, name)}")
-        if not 0.0 < self.gamma <= 1.0:
-            raise ValueError(f"PPOConfig.gamma must be in (0, 1], got {self.gamma}")
-        if not 0.0 <= self.gae_lambda <= 1.0:
-            raise ValueError(f"PPOConfig.gae_lambda must be in [0, 1], got {self.gae_lambda}")
-        if self.clip_epsilon <= 0:
-            raise ValueError(f"PPOConfig.clip_epsilon must be > 0, got {self.clip_epsilon}")
-        if not (self.learning_rate > 0 and math.isfinite(self.learning_rate)):
-            raise ValueError(f"PPOConfig.learning_rate must be > 0 and finite, got {self.learning_rate}")
-        if self.lr_schedule not in ("linear", "constant"):
-            raise ValueError(f"PPOConfig.lr_schedule must be 'linear' or 'constant', got {self.lr_schedule!r}")
-        if self.advantage not in ADVANTAGES:
-            raise ValueError(f"PPOConfig.advantage must be one of {', '.join(ADVANTAGES)}, got {self.advantage!r}")
-        if self.activation not in ACTIVATIONS:
-            raise ValueError(f"PPOConfig.activation must be one of {', '.join(ACTIVATIONS)}, got {self.activation!r}")
+ADVANTAGES = {"gae": losses.gae, "brax": losses.lambda_return_advantage}  # by PPOConfig.advantage
 
 
 @flax.struct.dataclass

@@ -28,8 +28,6 @@ collector draws one noise matrix per env at the start of every `step` and holds 
 network's state-dependent Gaussian (see SDEPolicyNetwork).
 """
 
-import dataclasses
-import math
 from typing import Any, Callable, NamedTuple
 
 import chex
@@ -42,66 +40,12 @@ from brax.training.acme import running_statistics
 from guitar_jax.agents import replay as replay_lib
 from guitar_jax.agents.critic import QEnsemble, split_input_pays
 from guitar_jax.agents.losses import polyak, soft_q_target
-from guitar_jax.agents.policy import PolicyNetwork, PolicyParams, SDEPolicyNetwork
+from guitar_jax.policy import PolicyNetwork, PolicyParams, SDEPolicyNetwork
+from guitar_jax.config import SACConfig
 from guitar_jax.optim import make_optimizer
 from guitar_jax.types import Transition
 
 RewardFn = Callable[[Any, jax.Array, jax.Array, jax.Array], jax.Array]
-
-
-@dataclasses.dataclass(frozen=True)
-class SACConfig:
-    """SAC hyperparameters; defaults are the paper's MuJoCo values (REFERENCE.md, Table 1)."""
-
-    buffer_size: int = 1_000_000  # replay capacity in transitions (per seed)
-    batch_size: int = 256  # minibatch size of one gradient step
-    gamma: float = 0.98  # discount factor
-    tau: float = 0.02  # Polyak coefficient of the target critics, applied every gradient step
-    train_freq: int = 64  # batched env steps per `step` (each steps all B envs)
-    grad_steps: int = 64  # gradient steps per `step`
-    learning_rate: float = 7.3e-4  # initial lr of actor, critics and temperature
-    lr_schedule: str = "linear"  # "linear" (to 0 over total_env_steps, as the paper) or "constant"
-    total_env_steps: int = 1_000_000  # horizon of the linear lr schedule, in env transitions
-    optimistic: bool = True  # optimistic Adam for actor and critics (the paper); alpha uses Adam
-    hidden: tuple[int, ...] = (256, 256)  # hidden widths of policy and each critic
-    n_critics: int = 2  # clipped double-Q ensemble size
-    learning_starts: int = 10_000  # env transitions of uniform random actions before any update
-    init_alpha: float = 1.0  # initial entropy temperature (SB3 "auto_1.0")
-    target_entropy: float | None = None  # None: -act_size (SB3 "auto")
-    reward_scale: float = 1.0  # multiplies every (relabelled) reward
-    normalize_observations: bool = True  # brax running_statistics, in PolicyParams.normalizer
-    max_grad_norm: float | None = None  # optional global-norm clipping of every gradient
-    gsde: bool = False  # state-dependent exploration (paper Table 1: on; SB3 use_sde)
-    gsde_log_std_init: float = -3.0  # initial log-std of the gSDE noise matrix (SB3's SAC default)
-    # False (Brax): the actor loss reads the critics from before this gradient step's critic
-    # update, so neither gradient waits for the other (+6-14% updates/s on 2 CPU cores in
-    # benchmarks/sac_update.py, 2026-12-15). True: after it (SB3, the paper's code).
-    actor_uses_updated_critic: bool = False
-    # Gradient steps per iteration of the update's lax.scan; None: 2 up to 128 obs columns, else 1.
-    # The bare update ran 3-7% faster at 2 in six A/Bs (Ant, Humanoid; fewer carry copies). In the
-    # GUITAR loop (benchmarks/sac_scan_unroll.py, 2 CPU cores, 2026-12-15) 2 over 1 was Ant +11%,
-    # +1%, Humanoid -10%, -4%, +2%: within this machine's noise, leaning the way the switch goes.
-    scan_unroll: int | None = None
-
-    def validate(self) -> None:
-        positive = ("buffer_size", "batch_size", "train_freq", "grad_steps", "total_env_steps", "n_critics")
-        for name in positive:
-            if getattr(self, name) <= 0:
-                raise ValueError(f"SACConfig.{name} must be > 0, got {getattr(self, name)}")
-        if not 0.0 < self.gamma <= 1.0:
-            raise ValueError(f"SACConfig.gamma must be in (0, 1], got {self.gamma}")
-        if not 0.0 < self.tau <= 1.0:
-            raise ValueError(f"SACConfig.tau must be in (0, 1], got {self.tau}")
-        if not (self.learning_rate > 0 and math.isfinite(self.learning_rate)):
-            raise ValueError(f"SACConfig.learning_rate must be > 0 and finite, got {self.learning_rate}")
-        if self.lr_schedule not in ("linear", "constant"):
-            raise ValueError(f"SACConfig.lr_schedule must be 'linear' or 'constant', got {self.lr_schedule!r}")
-        if self.learning_starts < 0:
-            raise ValueError(f"SACConfig.learning_starts must be >= 0, got {self.learning_starts}")
-        if self.scan_unroll is not None and self.scan_unroll <= 0:
-            raise ValueError(f"SACConfig.scan_unroll must be > 0 or None, got {self.scan_unroll}")
-        if self.init_alpha <= 0:
-            raise ValueError(f"SACConfig.init_alpha must be > 0, got {self.init_alpha}")
 
 
 @flax.struct.dataclass

@@ -15,6 +15,11 @@ import json
 import sys
 import time
 
+from guitar_jax.data.collection import collect, load_named_policy
+from guitar_jax.data.format import Dataset
+from guitar_jax.data.settings import SETTINGS, get_dataset
+from guitar_jax.envs import make_env
+
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m guitar_jax.data", description=__doc__.split("\n")[0])
@@ -51,15 +56,10 @@ def _print_info(ds, path=None) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    from guitar_jax.data import format as fmt
-
     try:
         if args.command == "collect":
-            import guitar_jax as gj
-            from guitar_jax.data.collection import collect, load_named_policy
-
             policy = load_named_policy(args.policy)
-            env = gj.make_env(args.env)
+            env = make_env(args.env)
             start = time.time()
             ds = collect(env, policy, args.n, args.tremble, args.seed, num_envs=args.num_envs, max_t=args.max_t,
                          deterministic=not args.stochastic)
@@ -67,18 +67,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"wrote {len(ds)} transitions in {ds.num_episodes} episodes to {path} ({time.time() - start:.1f} s)")
             _print_info(ds, path)
         elif args.command == "info":
-            _print_info(fmt.Dataset.load(args.file), args.file)
+            _print_info(Dataset.load(args.file), args.file)
         elif args.command == "settings":
-            from guitar_jax.data.settings import SETTINGS
-
             for s in SETTINGS.values():
                 extras = "".join(
                     f" {k}={v}" for k, v in (("take", s.take), ("max_t", s.max_t)) if v is not None
                 )
                 print(f"{s.name:30s} {s.role:8s} env={s.env} policy={s.policy} n={s.n} tremble={s.tremble}{extras}")
         elif args.command == "get":
-            from guitar_jax.data.settings import SETTINGS, get_dataset
-
             names = list(SETTINGS) if args.setting == ["all"] else args.setting
             for name in names:
                 start = time.time()

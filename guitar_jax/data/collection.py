@@ -20,8 +20,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from guitar_jax.agents.policy import PolicyNetwork, PolicyParams, load_policy
+from guitar_jax.policy import PolicyNetwork, PolicyParams, load_policy
 from guitar_jax.data.format import Dataset, DatasetMeta
+from guitar_jax.envs.wrapper import TrainEnv
+from guitar_jax.experts.recipes import RECIPES
 
 RANDOM = "random"
 EXPERTS_DIR = Path(__file__).resolve().parents[1] / "experts" / "params"
@@ -105,8 +107,6 @@ def load_named_policy(name_or_path: str | Path) -> NamedPolicy:
     if not (path.is_file() or path.suffix == ".msgpack" or "/" in text):
         path = EXPERTS_DIR / f"{text}.msgpack"
     if not path.is_file():
-        from guitar_jax.experts.recipes import RECIPES  # lazy: recipes import the agents
-
         shipped = shipped_policies()
         listed = f"Shipped experts: {', '.join(shipped) if shipped else 'none yet'}"
         if text in RECIPES:
@@ -115,7 +115,7 @@ def load_named_policy(name_or_path: str | Path) -> NamedPolicy:
                    f"which writes {path}; or use 'random' or a path to a .msgpack policy file.")
         else:
             fix = (f"{listed}; or use 'random' or a path to a .msgpack policy file (written by "
-                   f"guitar_jax.agents.policy.save_policy); recipes to train: {', '.join(sorted(RECIPES))} "
+                   f"guitar_jax.policy.save_policy); recipes to train: {', '.join(sorted(RECIPES))} "
                    "(python -m guitar_jax.experts.train NAME).")
         raise FileNotFoundError(f"policy '{text}' not found (looked for {path}). {fix}")
     network, params, meta = load_policy(path)
@@ -144,8 +144,6 @@ def _chunk_fn(env, num_envs: int, limit: int, network: PolicyNetwork | None, det
     `limit` is the wrapper's episode length: a cut at max_t resets the env right there, so no steps
     past the cut are simulated.
     """
-    from guitar_jax.envs.wrapper import TrainEnv
-
     # pool_redraw "step": every recorded episode starts from its own draw.
     venv = TrainEnv(env, num_envs=num_envs, episode_length=limit, pool_redraw="step")
     act_size = env.action_size

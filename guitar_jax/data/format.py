@@ -21,8 +21,9 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from guitar_jax.resets import ModelMismatchError
+from guitar_jax.envs.model_check import ModelMismatchError
 from guitar_jax.types import Transition
+from guitar_jax.version import __version__
 
 FORMAT_VERSION = 1
 
@@ -63,18 +64,8 @@ class EnvMismatchError(ModelMismatchError):
 
 
 def package_version() -> str:
-    """guitar_jax.__version__ when set, else the installed distribution's version."""
-    import guitar_jax
-
-    version = getattr(guitar_jax, "__version__", None)
-    if version:
-        return str(version)
-    try:
-        from importlib.metadata import version as dist_version
-
-        return dist_version("guitar_jax")
-    except Exception:  # not installed (a bare source tree): say so rather than guess
-        return "unknown"
+    """The version of guitar_jax that writes the dataset."""
+    return __version__
 
 
 @dataclasses.dataclass(frozen=True)

@@ -23,6 +23,8 @@ from pathlib import Path
 
 from guitar_jax.data.collection import collect, load_named_policy
 from guitar_jax.data.format import FORMAT_VERSION, Dataset
+from guitar_jax.envs import make_env
+from guitar_jax.paths import cache_dir
 
 log = logging.getLogger(__name__)
 
@@ -144,8 +146,6 @@ def settings_for(learner_env: str) -> dict[str, DatasetSetting]:
 
 def cache_path(setting: DatasetSetting, fingerprint: str, policy_sha256: str, root: Path | None = None) -> Path:
     """Cache file of a setting, keyed by everything that determines its content."""
-    from guitar_jax.paths import cache_dir
-
     blob = json.dumps(
         {"setting": dataclasses.asdict(setting), "fingerprint": fingerprint, "policy": policy_sha256,
          "format": FORMAT_VERSION},
@@ -179,10 +179,8 @@ def get_dataset(name: str, *, cache_root: str | Path | None = None, regenerate: 
       ValueError: unknown setting (lists the valid ones).
       FileNotFoundError: the setting's policy is not shipped (lists the shipped ones).
     """
-    import guitar_jax as gj
-
     setting = get_setting(name)
-    env = gj.make_env(setting.env)
+    env = make_env(setting.env)
     policy = load_named_policy(setting.policy)
     path = cache_path(setting, env.fingerprint, policy.sha256, Path(cache_root) if cache_root else None)
     if path.is_file() and not regenerate:

@@ -3,7 +3,10 @@
 import functools
 
 from guitar_jax.envs.core import MjxEnv
+from guitar_jax.envs.model_check import ModelMismatchError
+from guitar_jax.envs.reset_buffer import ResetBuffer
 from guitar_jax.envs.spec import SpecError, load_spec, spec_names
+from guitar_jax.envs.wrapper import TrainEnv
 
 
 def list_envs() -> list[str]:
@@ -17,4 +20,4 @@ def make_env(name: str) -> MjxEnv:
     return MjxEnv(name)
 
 
-__all__ = ["MjxEnv", "SpecError", "list_envs", "load_spec", "make_env"]
+__all__ = ["MjxEnv", "ModelMismatchError", "ResetBuffer", "SpecError", "TrainEnv", "list_envs", "load_spec", "make_env"]

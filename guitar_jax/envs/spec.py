@@ -5,7 +5,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from guitar_jax.paths import data_dir
+from guitar_jax.paths import data_dir, env_names
 
 TASK_KINDS = ("ant", "humanoid", "maze", "reach")
 _TOP_KEYS = {"description", "model", "base", "task", "physics", "maze", "edit"}
@@ -62,7 +62,7 @@ class VariantSpec:
 
 
 def spec_names() -> list[str]:
-    return sorted(p.stem for p in data_dir("envs").glob("*.toml"))
+    return env_names()
 
 
 def _unknown_name_error(name: str) -> SpecError:

@@ -6,7 +6,7 @@ from brax.envs.base import State
 
 from guitar_jax.envs.core import MjxEnv
 from guitar_jax.envs.tasks import F32
-from guitar_jax.resets import ResetBuffer
+from guitar_jax.envs.reset_buffer import ResetBuffer
 from guitar_jax.types import Transition
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from guitar_jax.agents.ppo import PPOConfig
+from guitar_jax.config import PPOConfig
 
 
 @dataclasses.dataclass(frozen=True)

@@ -27,7 +27,7 @@ import jax
 import numpy as np
 
 from guitar_jax.agents import ppo
-from guitar_jax.agents.policy import save_policy
+from guitar_jax.policy import save_policy
 from guitar_jax.envs import make_env
 from guitar_jax.envs.wrapper import TrainEnv
 from guitar_jax.evaluate import make_evaluator

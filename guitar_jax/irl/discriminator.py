@@ -33,96 +33,18 @@ We default to "oadam" because it is the method the paper describes and the one w
 (and no-regret reading) is meaningful; "reset_oadam" is there to match the public code's numbers.
 """
 
-import dataclasses
-import math
 from typing import Any, Mapping
 
 import chex
 import flax.struct
 import jax
 import jax.numpy as jnp
-import numpy as np
 import optax
 
+from guitar_jax.config import DiscriminatorConfig
 from guitar_jax.nets import mlp
 from guitar_jax.optim import make_optimizer
 
-FEATURE_VIEWS = ("full", "state")
-OPTIMIZERS = ("oadam", "reset_oadam")
-
-
-@dataclasses.dataclass(frozen=True)
-class DiscriminatorConfig:
-    """Discriminator f(s, a) and its no-regret update.
-
-    Attributes:
-      hidden: hidden widths of the ReLU MLP f; () gives a linear f.
-      lr: initial learning rate of f (paper: 8e-4 MuJoCo, 8e-3 antmaze), decayed linearly to
-        `lr * lr_final_fraction` over the outer iterations.
-      lr_final_fraction: end point of the linear decay, as a fraction of `lr`.
-      gp_coef: weight of the gradient penalty.
-      gp_target: target norm of grad_x f at the interpolates.
-      batch_size: (s, a) pairs per side (expert, learner) in one update; the penalty pairs row i
-        of the expert batch with row i of the learner batch, so both sides have this many rows.
-      features: what f sees: "full" = concat(obs, action), "state" = obs only, or a tuple of obs
-        indices (e.g. (0,) for the x-position in the block maze).
-      optimizer: "oadam" (persistent optimistic Adam) or "reset_oadam" (the public code's fresh
-        OAdam per update = a 2*lr signed-gradient step); see the module docstring.
-      adam_eps: Adam's epsilon.
-    """
-
-    hidden: tuple[int, ...] = (256, 256)
-    lr: float = 8e-4
-    lr_final_fraction: float = 0.0
-    gp_coef: float = 10.0
-    gp_target: float = 0.4
-    batch_size: int = 4096
-    features: str | tuple[int, ...] = "full"
-    optimizer: str = "oadam"
-    adam_eps: float = 1e-8
-
-    def __post_init__(self):
-        # Lists (from YAML/JSON overrides) become tuples so the config stays hashable.
-        try:
-            hidden = tuple(int(h) for h in self.hidden)
-        except (TypeError, ValueError):
-            raise ValueError(f"hidden must be a sequence of positive ints, got {self.hidden!r}") from None
-        object.__setattr__(self, "hidden", hidden)
-        if any(h <= 0 for h in hidden):
-            raise ValueError(f"hidden must hold positive widths, got {hidden}")
-        if not (self.lr > 0 and math.isfinite(self.lr)):
-            raise ValueError(f"lr must be > 0 and finite, got {self.lr!r}")
-        if not 0.0 <= self.lr_final_fraction <= 1.0:
-            raise ValueError(f"lr_final_fraction must be in [0, 1], got {self.lr_final_fraction}")
-        if not self.gp_coef >= 0:
-            raise ValueError(f"gp_coef must be >= 0, got {self.gp_coef}")
-        if not self.gp_target >= 0:
-            raise ValueError(f"gp_target must be >= 0, got {self.gp_target}")
-        if not (isinstance(self.batch_size, int) and self.batch_size > 0):
-            raise ValueError(f"batch_size must be a positive int, got {self.batch_size!r}")
-        if not self.adam_eps > 0:
-            raise ValueError(f"adam_eps must be > 0, got {self.adam_eps}")
-        if self.optimizer not in OPTIMIZERS:
-            raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {self.optimizer!r}")
-        features = self.features
-        if isinstance(features, str):
-            if features not in FEATURE_VIEWS:
-                raise ValueError(
-                    f"features must be one of {FEATURE_VIEWS} or a tuple of obs indices, got {features!r}"
-                )
-        else:
-            try:
-                idx = tuple(features)
-            except TypeError:
-                raise ValueError(
-                    f"features must be one of {FEATURE_VIEWS} or a tuple of obs indices, got {features!r}"
-                ) from None
-            if not idx or not all(isinstance(i, (int, np.integer)) and not isinstance(i, bool) for i in idx):
-                raise ValueError(f"features as indices must be a non-empty tuple of ints, got {features!r}")
-            idx = tuple(int(i) for i in idx)
-            if any(i < 0 for i in idx) or len(set(idx)) != len(idx):
-                raise ValueError(f"features indices must be distinct and >= 0, got {idx}")
-            object.__setattr__(self, "features", idx)
 
 
 @flax.struct.dataclass

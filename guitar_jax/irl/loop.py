@@ -31,8 +31,8 @@ import jax
 import jax.numpy as jnp
 
 from guitar_jax.agents import ppo, sac
-from guitar_jax.agents.policy import PolicyNetwork, PolicyParams, SDEPolicyNetwork
-from guitar_jax.envs.wrapper import TrainEnv
+from guitar_jax.policy import PolicyNetwork, PolicyParams, SDEPolicyNetwork
+from guitar_jax.envs.wrapper import TrainEnv, backend_auto_reset
 from guitar_jax.irl import discriminator as disc_lib
 from guitar_jax.resets import ResetBuffer
 
@@ -103,6 +103,14 @@ def rollout_learner_envs(cfg, calls: int, horizon: int) -> int:
     return envs
 
 
+def auto_reset_mode(cfg) -> str:
+    """cfg.auto_reset made concrete: "chunks" for seeds > 1 (vmapped, a lax.cond runs both
+    branches, so the pool would redraw on every solver and learner step), else the backend's."""
+    if cfg.auto_reset != "auto":
+        return cfg.auto_reset
+    return "chunks" if cfg.seeds > 1 else backend_auto_reset()
+
+
 def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     """The IRL algorithm of `cfg` (a guitar_jax.config.Config) on the learner env `env`.
 
@@ -123,11 +131,7 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     horizon = env.episode_length
     tail = rollout_learner_envs(cfg, calls, horizon) if cfg.learner_source == "rollout" else 0
     terminations = cfg.learner_terminations
-    from guitar_jax.config import resolved_auto_reset  # local: config imports guitar_jax.irl (its DiscriminatorConfig)
-
-    # chunks for vmapped seeds: there the pool would redraw on every solver step (refresh) and every
-    # learner env step (pool_redraw "step").
-    auto_reset = resolved_auto_reset(cfg)
+    auto_reset = auto_reset_mode(cfg)
     venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha, start_only=tail, terminations=terminations,
                     auto_reset=auto_reset)
     per_iteration = calls * per_call

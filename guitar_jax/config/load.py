@@ -1,4 +1,4 @@
-"""One frozen, validated config per run: variant spec + algorithm + preset + overrides.
+"""Loading a Config: TOML layers, `--set` overrides, and their checks.
 
     cfg = load_config("guitar", env="ant_long_legs", preset="cpu", overrides={"sac.batch_size": 512})
 
@@ -11,136 +11,8 @@ import json
 import tomllib
 from typing import Any
 
-from guitar_jax.agents.bc import BCConfig
-from guitar_jax.agents.ppo import PPOConfig
-from guitar_jax.agents.sac import SACConfig
-from guitar_jax.envs.wrapper import TrainEnv, backend_auto_reset
-from guitar_jax.irl.discriminator import DiscriminatorConfig
-from guitar_jax.paths import data_dir
-
-ALGOS = ("guitar", "filter", "mm", "bc", "bc_mix")
-RESETS = ("start", "expert", "offline", "mix")
-
-
-class ConfigError(ValueError):
-    """A config value, key, preset or algorithm name is invalid; the message names the fix."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Config:
-    """Everything one run needs. Field comments are the `--help` of `--set` keys."""
-
-    env: str = "humanoid_long_thigh"  # learner env (a registered variant)
-    algo: str = "guitar"  # guitar | filter | mm | bc | bc_mix
-    preset: str = "cpu"  # cpu | paper
-    solver: str = "sac"  # policy solver of the IRL loop: sac | ppo
-    seed: int = 0  # first seed; seeds run vmapped in one process
-    seeds: int = 1  # number of seeds
-    total_env_steps: int = 1_000_000  # actor env steps of the solver, per seed
-    num_envs: int = 16  # parallel envs of the solver
-    reset: str = "start"  # solver reset distribution: start | expert | offline | mix
-    reset_mode: str = "state"  # state (set qpos/qvel) | bc_rollin (roll a BC policy in; no generative model)
-    # How the solver's envs reset when episodes end (TrainEnv's auto_reset): "chunks", "pool" or
-    # "auto": chunks on a CPU or with seeds > 1 (vmapped, a lax.cond runs both branches, and the
-    # pool would redraw on every solver step, its learner episodes' on every env step), the pool on
-    # a GPU with one seed (0.96x Brax's wrappers' env steps/s against 0.87x with chunks, Ant, 4,096
-    # envs, H200). load_config makes it concrete.
-    auto_reset: str = "auto"
-    alpha: float = 0.5  # probability that a reset uses the reset distribution instead of the start
-    expert_data: str = ""  # dataset setting of expert (s, a) (guitar_jax.data settings)
-    offline_data: str = ""  # dataset setting of offline (s, a) from a realizable policy
-    expert_policy: str = ""  # shipped policy name for the expert reference line
-    realizable_policy: str = ""  # shipped policy name of pi* on the learner env (reference line)
-    disc_every: int = 10_000  # solver env steps between discriminator updates
-    learner_trajectories: int = 4  # learner episodes from the start distribution per disc update
-    # Where the discriminator's learner samples come from (irl/loop.py): "episodes" (the paper's
-    # learner_trajectories episodes after the solver calls) or, with PPO, "rollout" (envs of the
-    # PPO batch that reset to the start distribution only, as many as give learner_trajectories
-    # * H samples per update; no separate sequential episodes).
-    learner_source: str = "episodes"
-    # Whether the task's terminations (a fall; a maze's success) end the learner's episodes, in the
-    # solver's envs and in the discriminator's learner episodes; false: a fixed horizon H (the
-    # paper's analysis; seals drops terminations for IRL). r = -f has a free offset, so a
-    # terminating learner is paid for dying while its rewards are negative (Ant, cpu preset: its
-    # episodes fell from 55 to 16 steps), but the fixed horizon learnt no better on Ant and worse
-    # on humanoid_long_thigh at 1M PPO steps (2026-12-18), so the default keeps the terminations,
-    # as the public code does. Evaluation always uses the task's terminations.
-    learner_terminations: bool = True
-    # The offset of the learner's reward, which the discriminator's loss leaves free: "none" (r = -f,
-    # the paper's) or "learner_max" (r = c - f, c = the new f's highest cost on the learner samples of
-    # its update, so every learner sample earns >= 0 and a fall, earning 0 from then on, never pays:
-    # a termination counts as the worst state the learner was seen in). Only terminations feel the
-    # offset. configs/envs.toml turns it on for the locomotion settings (ant_long_legs, cpu preset:
-    # GUITAR 2.2 -> 326, MM 7.3 -> 669, 2026-12-18); a maze's success is a termination, so the mazes
-    # keep "none", as does a run folder saved before the key existed.
-    reward_shift: str = "none"
-    eval_every: int = 50_000  # solver env steps between evaluations
-    eval_episodes: int = 10  # episodes per evaluation
-    # Episodes per policy of the run's one-off reference returns (random, expert, pi*, BC), from
-    # which "90% of pi*" targets and the curves' reference lines are read: more than eval_episodes,
-    # as a humanoid pi* falls in ~1/5 of its episodes (returns ~10,000 or ~3,000), so 4 episodes
-    # put the reference's standard error at 14% and 32 at 5% (humanoid_long_thigh, 2026-12-21,
-    # benchmarks/reference_episodes.py).
-    reference_episodes: int = 32
-    rollin_states: int = 20_000  # reset-buffer size of BC roll-in states (reset_mode=bc_rollin)
-    checkpoint_every: int = 1  # evaluations between checkpoints
-    disc: DiscriminatorConfig = DiscriminatorConfig()
-    sac: SACConfig = SACConfig()
-    ppo: PPOConfig = PPOConfig()
-    bc: BCConfig = BCConfig()
-
-    def validate(self) -> "Config":
-        import guitar_jax as gj
-
-        if self.env not in gj.list_envs():
-            raise ConfigError(f"env '{self.env}' is unknown; valid envs: {', '.join(gj.list_envs())}")
-        _one_of("algo", self.algo, ALGOS)
-        _one_of("solver", self.solver, ("sac", "ppo"))
-        _one_of("reset", self.reset, RESETS)
-        _one_of("reset_mode", self.reset_mode, ("state", "bc_rollin"))
-        _one_of("auto_reset", self.auto_reset, TrainEnv.AUTO_RESETS)
-        _one_of("learner_source", self.learner_source, ("episodes", "rollout"))
-        _one_of("reward_shift", self.reward_shift, ("none", "learner_max"))
-        if self.learner_source == "rollout" and self.solver != "ppo":
-            raise ConfigError("learner_source 'rollout' needs solver 'ppo' (SAC's calls are too short to carry "
-                              "learner episodes); set learner_source=episodes or solver=ppo")
-        if not 0.0 <= self.alpha <= 1.0:
-            raise ConfigError(f"alpha must lie in [0, 1] (probability of a reset-distribution reset), got {self.alpha}")
-        for name in ("seeds", "total_env_steps", "num_envs", "disc_every", "learner_trajectories", "eval_every",
-                     "eval_episodes", "reference_episodes", "rollin_states", "checkpoint_every"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
-        if self.algo != "bc" and not self.expert_data:
-            raise ConfigError(f"expert_data is empty for env '{self.env}': set it in configs/envs.toml or with --set")
-        if self.reset in ("offline", "mix") or self.algo == "bc_mix":
-            if not self.offline_data:
-                raise ConfigError(f"reset '{self.reset}' / algo '{self.algo}' needs offline_data; set --set offline_data=...")
-        for name in ("sac", "ppo"):
-            section = getattr(self, name)
-            try:
-                section.validate()
-            except ValueError as err:  # "PPOConfig.x must ..." -> "ppo.x must ...", the key as --set spells it
-                raise ConfigError(str(err).replace(f"{type(section).__name__}.", f"{name}.", 1)) from None
-        return self
-
-    def to_dict(self) -> dict:
-        return _to_dict(self)
-
-    def to_json(self) -> str:
-        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
-
-
-def _one_of(name, value, allowed):
-    if value not in allowed:
-        raise ConfigError(f"{name} '{value}' is unknown; valid values: {', '.join(allowed)}")
-
-
-def _to_dict(obj) -> dict:
-    out = {}
-    for f in dataclasses.fields(obj):
-        v = getattr(obj, f.name)
-        out[f.name] = _to_dict(v) if dataclasses.is_dataclass(v) else (list(v) if isinstance(v, tuple) else v)
-    return out
+from guitar_jax.config.schema import ALGOS, Config, ConfigError, one_of
+from guitar_jax.paths import data_dir, env_names
 
 
 def valid_keys(obj=None, prefix: str = "") -> list[str]:
@@ -151,6 +23,19 @@ def valid_keys(obj=None, prefix: str = "") -> list[str]:
         v = getattr(obj, f.name)
         keys += valid_keys(v, f"{prefix}{f.name}.") if dataclasses.is_dataclass(v) else [prefix + f.name]
     return keys
+
+
+def key_help(obj=None, prefix: str = "") -> dict[str, str]:
+    """{dotted key: help line} of every key `--set` accepts, from the fields' metadata."""
+    obj = Config() if obj is None else obj
+    out = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if dataclasses.is_dataclass(v):
+            out.update(key_help(v, f"{prefix}{f.name}."))
+        else:
+            out[prefix + f.name] = f.metadata.get("help", "")
+    return out
 
 
 def _coerce(key: str, template: Any, value: Any, hint: Any) -> Any:
@@ -261,6 +146,12 @@ def _read(path) -> dict:
         raise ConfigError(f"{path}: not valid TOML: {err}") from err
 
 
+def check_env(env: str) -> None:
+    """Raises ConfigError unless `env` is a registered variant (a spec under envs/)."""
+    if env not in env_names():
+        raise ConfigError(f"env '{env}' is unknown; valid envs: {', '.join(env_names())}")
+
+
 def presets() -> list[str]:
     return sorted(p.stem for p in (data_dir("configs") / "presets").glob("*.toml"))
 
@@ -275,16 +166,14 @@ def load_config(algo: str = "guitar", env: str = "humanoid_long_thigh", preset: 
                 overrides: dict[str, Any] | None = None) -> Config:
     """The validated config of one run (see the module docstring for the layers)."""
     root = data_dir("configs")
-    _one_of("algo", algo, ALGOS)
+    one_of("algo", algo, ALGOS)
     if preset not in presets():
         raise ConfigError(f"preset '{preset}' is unknown; valid presets: {', '.join(presets())}")
     cfg = Config(env=env, algo=algo, preset=preset)
     layers = [(root / "base.toml", _read(root / "base.toml")),
               (root / "presets" / f"{preset}.toml", _read(root / "presets" / f"{preset}.toml"))]
     envs_table = _read(root / "envs.toml")
-    import guitar_jax as gj
-    if env not in gj.list_envs():
-        raise ConfigError(f"env '{env}' is unknown; valid envs: {', '.join(gj.list_envs())}")
+    check_env(env)
     env_layer = dict(envs_table.get(env, {}))
     by_preset = env_layer.pop("preset", {}).get(preset, {})
     layers += [(root / "envs.toml", env_layer), (root / "envs.toml", by_preset),
@@ -306,18 +195,7 @@ def load_config(algo: str = "guitar", env: str = "humanoid_long_thigh", preset: 
             f"env '{env}' has no IRL setting in configs/envs.toml (no expert_data){role}; the settings are: "
             f"{', '.join(settings)}. To run on '{env}' anyway, name the data: --set expert_data=NAME "
             f"--set offline_data=NAME (python -m guitar_jax.data settings lists them)")
-    cfg = cfg.validate()
-    # A run records the concrete mode: its checkpoints hold that env-state layout (the pool's pending
-    # states or none), so a resume on another backend restores the same one.
-    return dataclasses.replace(cfg, auto_reset=resolved_auto_reset(cfg))
-
-
-def resolved_auto_reset(cfg: Config) -> str:
-    """cfg.auto_reset with "auto" made concrete: "chunks" on a CPU or for seeds > 1 (vmapped, a
-    lax.cond runs both branches, so the pool would redraw every (solver or learner) step), else "pool"."""
-    if cfg.auto_reset != "auto":
-        return cfg.auto_reset
-    return "chunks" if cfg.seeds > 1 else backend_auto_reset()
+    return cfg.validate()
 
 
 def config_from_dict(saved: dict, source: str = "config.json") -> Config:
@@ -325,7 +203,9 @@ def config_from_dict(saved: dict, source: str = "config.json") -> Config:
     flat = _flatten(saved)
     # Runs saved before the key existed (2026-12-18) ended their learners' episodes on terminations.
     flat.setdefault("learner_terminations", True)
-    return apply_overrides(Config(), flat, source=source).validate()
+    cfg = apply_overrides(Config(), flat, source=source)
+    check_env(cfg.env)
+    return cfg.validate()
 
 
 def parse_sets(items: list[str]) -> dict[str, str]:

@@ -1,0 +1,67 @@
+"""`ResetBuffer`: device-resident states that `TrainEnv` resets into."""
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from guitar_jax.envs.model_check import ModelMismatchError, check_model
+from guitar_jax.envs.tasks import F32
+
+
+@flax.struct.dataclass
+class ResetBuffer:
+    """States to reset into, all on the device.
+
+    qpos: [N, nq]; qvel: [N, nv]; t: [N] int32 episode step of each state; goal: [N, goal].
+    fingerprint / env_name: the model the states were recorded on (checked by `TrainEnv`).
+    """
+
+    qpos: jax.Array
+    qvel: jax.Array
+    t: jax.Array
+    goal: jax.Array
+    fingerprint: str = flax.struct.field(pytree_node=False, default="")
+    env_name: str = flax.struct.field(pytree_node=False, default="")
+
+    @property
+    def size(self) -> int:
+        return self.qpos.shape[0]
+
+    def sample(self, key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+        """One uniformly drawn (qpos [nq], qvel [nv], t [], goal [goal])."""
+        i = jax.random.randint(key, (), 0, self.size)
+        return self.qpos[i], self.qvel[i], self.t[i], self.goal[i]
+
+    def check(self, env) -> None:
+        check_model("reset buffer", self.env_name, self.fingerprint, self.qpos.shape[1], self.qvel.shape[1], env)
+
+    @classmethod
+    def create(cls, env, qpos, qvel, t=None, goal=None, *, recorded_on=None) -> "ResetBuffer":
+        """A buffer for `env` from host or device arrays; `recorded_on` (name, fingerprint) is checked."""
+        qpos = np.asarray(qpos, np.float32)
+        qvel = np.asarray(qvel, np.float32)
+        n = qpos.shape[0]
+        if n == 0:
+            raise ValueError("a reset buffer needs at least one state")
+        name, fp = recorded_on if recorded_on else (env.name, env.fingerprint)
+        check_model("reset buffer", name, fp, qpos.shape[1], qvel.shape[1], env)
+        t = np.zeros(n, np.int32) if t is None else np.asarray(t, np.int32)
+        if goal is None:
+            goal = np.broadcast_to(np.asarray(env.task.default_goal(jax.random.key(0))), (n, env.goal_size))
+        if t.shape != (n,) or qvel.shape[0] != n or np.asarray(goal).shape[0] != n:
+            raise ValueError(f"reset buffer arrays disagree in length: qpos {qpos.shape}, qvel {qvel.shape}, "
+                             f"t {t.shape}, goal {np.asarray(goal).shape}")
+        if np.any(t < 0):
+            raise ValueError("reset buffer t must be >= 0 (the episode step each state was recorded at)")
+        return cls(jnp.asarray(qpos), jnp.asarray(qvel), jnp.asarray(t), jnp.asarray(goal, F32),
+                   fingerprint=fp, env_name=name)
+
+    def concat(self, other: "ResetBuffer") -> "ResetBuffer":
+        """The union of two buffers of the same model (e.g. expert + offline states)."""
+        if (self.fingerprint, self.qpos.shape[1:]) != (other.fingerprint, other.qpos.shape[1:]):
+            raise ModelMismatchError(f"cannot mix reset buffers of '{self.env_name}' ({self.fingerprint}) and "
+                                     f"'{other.env_name}' ({other.fingerprint})")
+        cat = lambda a, b: jnp.concatenate([a, b])
+        return self.replace(qpos=cat(self.qpos, other.qpos), qvel=cat(self.qvel, other.qvel),
+                            t=cat(self.t, other.t), goal=cat(self.goal, other.goal))
