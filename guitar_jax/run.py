@@ -26,7 +26,7 @@ from tqdm.auto import tqdm
 from guitar_jax import checkpoint, irl
 from guitar_jax._xla_flags import prefer_eigen_dots
 from guitar_jax.config import (ALGOS, Config, ConfigError, apply_overrides, config_from_dict, diff, load_config,
-                               parse_sets, valid_keys)
+                               key_help, parse_sets)
 from guitar_jax.evaluate import iqm, make_evaluator, standard_error
 from guitar_jax.experiment import bc_policy, reference_returns, setup
 from guitar_jax.irl.loop import auto_reset_mode
@@ -290,7 +290,7 @@ def parse_args(argv):
                    help="override any config key, e.g. --set sac.batch_size=512 (--list-keys shows them)")
     p.add_argument("--resume", type=Path, metavar="RUN_DIR", help="continue a stopped run from its last checkpoint")
     p.add_argument("--out", type=Path, default=Path("runs"), help="parent folder of run folders (default runs/)")
-    p.add_argument("--list-keys", action="store_true", help="print every --set key and exit")
+    p.add_argument("--list-keys", action="store_true", help="print every --set key with its help line and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (logs only)")
     p.add_argument("--time-budget", type=float, metavar="SECONDS",
                    help="wall-clock limit: after an evaluation, stop with a checkpoint if the next period "
@@ -360,7 +360,9 @@ def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     _show_stages()
     if args.list_keys:
-        print("\n".join(valid_keys()))
+        helps = key_help()
+        width = max(map(len, helps))
+        print("\n".join(f"{key:{width}s}  {line}" for key, line in helps.items()))
         return 0
     run_dir = made = None  # made: the run folder this call created, removed if it fails before any result
 
