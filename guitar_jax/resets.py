@@ -31,7 +31,7 @@ def from_rollin(env, network, params, num_states: int, key: jax.Array, num_envs:
       num_states: buffer size, drawn uniformly from all visited (state, t).
     """
     horizon = env.episode_length
-    venv = TrainEnv(env, num_envs, pool_redraw="step")
+    venv = TrainEnv(env, num_envs)
 
     @jax.jit
     def roll(key):
@@ -40,7 +40,8 @@ def from_rollin(env, network, params, num_states: int, key: jax.Array, num_envs:
         def body(state, _):
             # Record the state the next action is taken from, with its episode step.
             rec = (state.pipeline_state.qpos, state.pipeline_state.qvel, state.info["t"], state.info["goal"])
-            return venv.step(state, network.mode(params, state.obs)), rec
+            # refresh after every step: every reset a fresh draw (a no-op but in the pool).
+            return venv.refresh(venv.step(state, network.mode(params, state.obs))), rec
 
         _, rec = jax.lax.scan(body, state, None, length=horizon)
         # Explicit sizes: -1 cannot be inferred for the goal of a goal-free env ([H, N, 0]).

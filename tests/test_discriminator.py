@@ -90,28 +90,8 @@ def test_reward_is_minus_f_and_ignores_next_obs():
     np.testing.assert_allclose(reward_fn(LIN_PARAMS, obs, act, obs + 1.0), r)
 
 
-def test_reset_oadam_is_signed_step_of_twice_lr():
-    cfg = DiscriminatorConfig(hidden=(), features="full", lr=1e-3, optimizer="reset_oadam")
-    state = disc.DiscState(params=LIN_PARAMS, opt_state=disc.init(cfg, 1, 1, jax.random.key(0)).opt_state,
-                           step=jnp.array(0, jnp.int32))
-    total = 4
-    for t in range(2):
-        key = jax.random.key(10 + t)
-        grads = jax.grad(lambda p: disc.loss(cfg, p, EXPERT, LEARNER, key)[0])(state.params)
-        new, m = disc.update(cfg, state, EXPERT, LEARNER, key, total)
-        lr_t = 1e-3 * (1 - t / total)
-        np.testing.assert_allclose(m["disc/lr"], lr_t, rtol=1e-6)
-        expected = jax.tree.map(lambda p, g: p - 2 * lr_t * jnp.sign(g), state.params, grads)
-        # Equal up to Adam's eps; the bias has zero gradient and does not move.
-        for a, b in zip(jax.tree.leaves(new.params), jax.tree.leaves(expected)):
-            np.testing.assert_allclose(a, b, atol=1e-7)
-        np.testing.assert_allclose(new.params["params"]["dense_0"]["bias"], [0.5])
-        assert int(new.step) == t + 1
-        state = new
-
-
 def test_oadam_is_optimistic_adam_with_linear_decay():
-    cfg = DiscriminatorConfig(hidden=(4,), features="full", lr=1e-2, optimizer="oadam")
+    cfg = DiscriminatorConfig(hidden=(4,), features="full", lr=1e-2)
     total = 5
     key = jax.random.key(3)
     expert = Batch(obs=jax.random.normal(jax.random.key(4), (8, 2)), action=jnp.ones((8, 1)))
@@ -135,9 +115,8 @@ def test_oadam_is_optimistic_adam_with_linear_decay():
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7)
 
 
-@pytest.mark.parametrize("optimizer", ["oadam", "reset_oadam"])
-def test_updates_separate_expert_from_learner(optimizer):
-    cfg = DiscriminatorConfig(hidden=(32, 32), lr=1e-2, features="full", optimizer=optimizer, batch_size=128)
+def test_updates_separate_expert_from_learner():
+    cfg = DiscriminatorConfig(hidden=(32, 32), lr=1e-2, features="full", batch_size=128)
     n, iters = cfg.batch_size, 60
 
     def data(key, sign):
@@ -201,7 +180,6 @@ def test_sample_batch_draws_rows_with_replacement():
         ({"gp_coef": -1.0}, "gp_coef"),
         ({"gp_target": -0.1}, "gp_target"),
         ({"batch_size": 0}, "batch_size"),
-        ({"optimizer": "sgd"}, "optimizer"),
         ({"lr_final_fraction": 2.0}, "lr_final_fraction"),
     ],
 )

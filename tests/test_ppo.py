@@ -89,50 +89,18 @@ def test_reward_fn_relabels_rollouts():
 
 def test_bad_sizes_fail_at_make():
     venv = TrainEnv(gj.make_env("pointmass"), num_envs=6)
-    with pytest.raises(ValueError, match=r"num_minibatches=7 .* 1 \* 5 \* 6 = 30"):
+    with pytest.raises(ValueError, match=r"num_minibatches=7 .* 1 \* 6 = 6 unrolls"):
         ppo.make(ppo.PPOConfig(unroll_length=5, num_unrolls=1, num_minibatches=7), venv)
     wrong = lambda p, obs, a, nobs: jnp.zeros((obs.shape[0], 2))
     with pytest.raises(ValueError, match=r"shape \[N\] = \(30,\).*got \(30, 2\)"):
         ppo.make(ppo.PPOConfig(unroll_length=5, num_unrolls=1, num_minibatches=3), venv, wrong, {})
     with pytest.raises(ValueError, match="gae_lambda"):
         ppo.make(ppo.PPOConfig(gae_lambda=1.5), venv)
-    with pytest.raises(ValueError, match="advantage must be one of gae, brax, got 'vtrace'"):
-        ppo.make(ppo.PPOConfig(advantage="vtrace"), venv)
     with pytest.raises(ValueError, match="activation must be one of relu, swish, tanh, got 'gelu'"):
         ppo.make(ppo.PPOConfig(activation="gelu"), venv)
-    # Brax's order (the default) draws minibatches of whole unrolls: 5 divides the 30 transitions
-    # but not the 6 unrolls.
-    with pytest.raises(ValueError, match=r"gae_per_minibatch: num_minibatches=5 .* 1 \* 6 = 6 unrolls"):
+    # Minibatches are whole unrolls: 5 divides the 30 transitions but not the 6 unrolls.
+    with pytest.raises(ValueError, match=r"num_minibatches=5 .* 1 \* 6 = 6 unrolls"):
         ppo.make(ppo.PPOConfig(unroll_length=5, num_unrolls=1, num_minibatches=5), venv)
-    ppo.make(ppo.PPOConfig(unroll_length=5, num_unrolls=1, num_minibatches=5, gae_per_minibatch=False), venv)
-
-
-def test_brax_orders_match_textbook_where_they_must():
-    """With one minibatch and one epoch, GAE recomputed in the minibatch (Brax's order, the
-    default) sees the value net GAE was computed with up front (the textbook order): the same
-    losses, and params one Adam step apart at most where a near-zero gradient's sign flips with
-    summation order. normalize_first moves the batch into the statistics before SGD, ending at the
-    same statistics. Episodes of 7 steps put a time-limit truncation inside the second unroll,
-    where Brax's order takes V(s') from the rollout's value net."""
-    venv = TrainEnv(gj.make_env("pointmass"), num_envs=8, episode_length=7)
-    base = ppo.PPOConfig(unroll_length=5, num_unrolls=2, num_minibatches=1, num_updates_per_batch=1,
-                         policy_hidden=(16, 16), value_hidden=(16, 16), activation="swish",
-                         normalize_first=False, gae_per_minibatch=False, advantage="gae")
-    after, metrics = {}, {}
-    for name, cfg in {"textbook": base, "gae": ppo.PPOConfig(**{**base.__dict__, "gae_per_minibatch": True}),
-                      "norm": ppo.PPOConfig(**{**base.__dict__, "normalize_first": True})}.items():
-        agent = ppo.make(cfg, venv)
-        after[name], metrics[name] = jax.jit(agent.step)(jax.jit(agent.init)(jax.random.key(3)))
-    # (entropy: a one-sample estimate over other row orders.) At ratio 1 the policy loss is minus the
-    # mean of normalised advantages, zero up to rounding (~1e-7), so it gets an absolute tolerance.
-    np.testing.assert_allclose(metrics["gae"]["train/value_loss"], metrics["textbook"]["train/value_loss"], rtol=1e-5)
-    np.testing.assert_allclose(metrics["gae"]["train/policy_loss"], metrics["textbook"]["train/policy_loss"], atol=1e-6)
-    step = 2.0 * base.learning_rate + 1e-6  # Adam's first step is lr * sign(g) per element
-    close = lambda a, b, atol: jax.tree.map(lambda x, y: np.testing.assert_allclose(x, y, rtol=0, atol=atol), a, b)
-    close((after["gae"].policy.network, after["gae"].value), (after["textbook"].policy.network, after["textbook"].value), step)
-    close(after["norm"].policy.normalizer, after["textbook"].policy.normalizer, 1e-6)
-    moved = jax.tree.map(lambda x, y: float(np.max(np.abs(x - y))), after["norm"].value, after["textbook"].value)
-    assert max(jax.tree.leaves(moved)) > 1e-6  # SGD saw other statistics
 
 
 def test_tail_envs_report_their_rollout():

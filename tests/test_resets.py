@@ -13,8 +13,7 @@ from guitar_jax.resets import ModelMismatchError, ResetBuffer
 
 ENV = "pointmass"  # H = 100
 # TrainEnv's ways to auto-reset (its docstring); the tests of auto-resets run each.
-MODES = {"chunks": dict(auto_reset="chunks"), "pool": dict(auto_reset="pool"),
-         "pool_step": dict(auto_reset="pool", pool_redraw="step")}
+MODES = {"chunks": dict(auto_reset="chunks"), "pool": dict(auto_reset="pool")}
 AUTO_RESETS = pytest.mark.parametrize("mode", list(MODES))
 
 
@@ -103,7 +102,7 @@ def test_alpha_zero_resets_to_start_and_alpha_mixes(env, buffer, one_step_episod
 def test_auto_resets_draw_afresh_from_the_mix(buffer, one_step_episodes, mode):
     """Episodes of one step: every step resets all 2,000 envs, each to a fresh draw (a buffer row
     with probability alpha, t from the buffer; else a start state at t = 0), never the previous one
-    (with the pool's pool_redraw "refresh", when `refresh` runs between the steps)."""
+    (in the pool, when `refresh` runs between the steps)."""
     _, reset, step, refresh = one_step_episodes(mode)
     s = reset(jax.random.key(4))
     rows = np.asarray(buffer.qpos)
@@ -124,9 +123,8 @@ def test_auto_resets_draw_afresh_from_the_mix(buffer, one_step_episodes, mode):
 
 
 def test_pool_repeats_its_pending_state_until_refreshed(one_step_episodes):
-    """pool_redraw "refresh": an env that ends twice before a refresh restarts from the same
-    pending state (no conditional in step); `refresh` draws new ones for the envs that took theirs;
-    pool_redraw "step" draws them inside step."""
+    """The pool: an env that ends twice before a refresh restarts from the same pending state (no
+    conditional in step); `refresh` draws new ones for the envs that took theirs."""
     _, reset, step, refresh = one_step_episodes("pool")
     a = jnp.zeros((2000, 2))
     first = step(reset(jax.random.key(6)), a)
@@ -137,11 +135,6 @@ def test_pool_repeats_its_pending_state_until_refreshed(one_step_episodes):
     assert not np.asarray(refreshed.info["reset_pending_used"]).any()
     third = step(refreshed, a)
     assert not np.all(np.asarray(third.pipeline_state.qpos) == np.asarray(first.pipeline_state.qpos), axis=1).all()
-    eager, reset, step, _ = one_step_episodes("pool_step")
-    first = step(reset(jax.random.key(6)), a)
-    second = step(first, a)
-    assert not np.all(np.asarray(second.pipeline_state.qpos) == np.asarray(first.pipeline_state.qpos), axis=1).all()
-    assert eager.refresh(second) is second  # a no-op: step draws them
 
 
 @AUTO_RESETS
@@ -210,8 +203,6 @@ def test_bad_wrapper_arguments(env, buffer):
         TrainEnv(env, 0)
     with pytest.raises(ValueError, match="auto_reset must be one of auto, chunks, pool, got 'lazy'"):
         TrainEnv(env, 4, auto_reset="lazy")
-    with pytest.raises(ValueError, match="pool_redraw must be one of refresh, step, got 'never'"):
-        TrainEnv(env, 4, auto_reset="pool", pool_redraw="never")
 
 
 def test_bc_rollin_buffer_on_a_goal_free_env():

@@ -147,22 +147,3 @@ def test_actor_reads_the_critics_from_before_or_after_their_update():
     shifted, _ = before.update(learner.replace(q=from_after.q), buffer, None, key)
     for a, b in zip(leaves(shifted.policy.network), leaves(from_after.policy.network)):
         np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7)
-
-
-def test_scan_unroll_changes_speed_not_the_steps():
-    """scan_unroll (gradient steps per scan iteration; None picks by obs size) gives the same
-    learner after 5 steps (one remainder step at 2) as one step per iteration, and 0 is refused."""
-    obs_size, act_size = 5, 2
-    buffer = random_buffer(3, obs_size, act_size)
-    cfg = dict(batch_size=64, grad_steps=5, hidden=(16, 16), learning_rate=1e-2)
-    one = sac.make_learning(sac.SACConfig(scan_unroll=1, **cfg), obs_size, act_size, decay_steps=100)
-    two = sac.make_learning(sac.SACConfig(scan_unroll=2, **cfg), obs_size, act_size, decay_steps=100)
-    assert sac.scan_unroll(sac.SACConfig(), 27) == 2 and sac.scan_unroll(sac.SACConfig(), 270) == 1
-    learner = one.init(jax.random.key(0))
-    a, _ = jax.jit(one.update)(learner, buffer, None, jax.random.key(1))
-    b, _ = jax.jit(two.update)(learner, buffer, None, jax.random.key(1))
-    assert int(a.grad_steps) == int(b.grad_steps) == 5
-    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
-        np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6)
-    with pytest.raises(ValueError, match="scan_unroll must be > 0 or None, got 0"):
-        sac.SACConfig(scan_unroll=0).validate()

@@ -15,19 +15,12 @@ one jitted function.
 Reward function: as in sac.py, `reward_fn(reward_params, obs [N,obs], action [N,act],
 next_obs [N,obs]) -> [N]` with the params in `state.reward_params`, applied to every rollout.
 
-Brax's orders are the defaults: the batch enters the observation statistics before the SGD
-epochs (normalize_first), GAE is recomputed in every minibatch of whole unrolls with the current
-value net (gae_per_minibatch), and the advantage is Brax's one-step advantage on the
-lambda-returns (advantage="brax"). With them our PPO learnt Ant as Brax's ppo.train does (H200,
-2026-12-21, 20M env steps, 3 seeds: 3,113 / 1,995 / 3,014 against 1,836 / 1,898 / 1,147 with
-the textbook orders below: benchmarks/results/ppo_variants-ant-gpu-h200-2026-12-21*; Brax's own,
-H100, the same day, at 19.7M: 2,176 / 2,469, and 3,021 at 18.4M).
-The switches give the textbook orders (PPO, SB3, purejaxrl): normalize_first=False updates the
-statistics after SGD, so the first minibatch's ratio is exactly 1; gae_per_minibatch=False
-computes GAE once per batch from the rollout's values, minibatches then being single
-transitions; advantage="gae". One departure stays: V of the true next observation is used at
-time-limit truncations (Brax zeroes those steps' advantages). The networks' activation is swish,
-Brax's (ReLU learnt pointmass and Ant clearly slower: benchmarks/ppo_variants.py, CPU, 2026-12-17).
+Brax's orders, with which our PPO learnt Ant as Brax's ppo.train does (H200, 2026-12-21, 20M env
+steps, 3 seeds): the batch enters the observation statistics before the SGD epochs, GAE is
+recomputed in every minibatch of whole unrolls with the current value net, and the advantage is
+Brax's one-step advantage on the lambda-returns (losses.lambda_return_advantage). One departure:
+V of the true next observation is used at time-limit truncations (Brax zeroes those steps'
+advantages). The networks' activation is swish, Brax's.
 """
 
 from typing import Any, Callable, NamedTuple
@@ -46,9 +39,6 @@ from guitar_jax.agents.sac import RewardFn, check_reward_fn, episode_metrics
 from guitar_jax.config import PPOConfig
 from guitar_jax.nets import tanh_gaussian_log_prob
 from guitar_jax.optim import make_optimizer
-
-
-ADVANTAGES = {"gae": losses.gae, "brax": losses.lambda_return_advantage}  # by PPOConfig.advantage
 
 
 @flax.struct.dataclass
@@ -132,24 +122,16 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
     num_envs = int(env.num_envs)
     obs_size, action_size = int(env.observation_size), int(env.action_size)
     batch = cfg.num_unrolls * cfg.unroll_length * num_envs
-    if batch % cfg.num_minibatches:
-        raise ValueError(
-            f"PPOConfig.num_minibatches={cfg.num_minibatches} must divide the batch of "
-            f"num_unrolls * unroll_length * num_envs = {cfg.num_unrolls} * {cfg.unroll_length} * {num_envs} "
-            f"= {batch} transitions; change num_minibatches, num_unrolls, unroll_length or num_envs"
-        )
-    minibatch = batch // cfg.num_minibatches
     sequences = cfg.num_unrolls * num_envs  # unrolls of unroll_length steps in a batch
-    if cfg.gae_per_minibatch and sequences % cfg.num_minibatches:
+    if sequences % cfg.num_minibatches:  # minibatches are whole unrolls
         raise ValueError(
-            f"PPOConfig.gae_per_minibatch: num_minibatches={cfg.num_minibatches} must divide the batch's "
+            f"PPOConfig.num_minibatches={cfg.num_minibatches} must divide the batch's "
             f"num_unrolls * num_envs = {cfg.num_unrolls} * {num_envs} = {sequences} unrolls; change num_minibatches, "
             f"num_unrolls or num_envs")
     check_reward_fn(reward_fn, reward_params, obs_size, action_size, batch)
     if not 0 <= tail_envs <= num_envs:
         raise ValueError(f"tail_envs must lie in [0, num_envs={num_envs}], got {tail_envs}")
 
-    advantage_fn = ADVANTAGES[cfg.advantage]
     network = PolicyNetwork(obs_size, action_size, tuple(cfg.policy_hidden), cfg.activation)
     value_net = ValueNet(hidden=tuple(cfg.value_hidden), activation=cfg.activation)
     updates_per_step = cfg.num_updates_per_batch * cfg.num_minibatches
@@ -195,7 +177,7 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         return env_state, data, episode_metrics(dones, rets, lens)
 
     def minibatch_gae(value_params, normalizer, mb):
-        """Brax's order: (V(s) with gradients, dict of flat [M * T] rows with advantage and target)
+        """(V(s) with gradients, dict of flat [M * T] rows with advantage and target)
         for minibatch `mb` of whole unrolls ([M, T, ...]), GAE from the current value net.
 
         V(s'_t) is V(s_{t+1}) inside the unroll (where s'_t = s_{t+1}, or a termination zeroes the
@@ -211,7 +193,7 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         truncated = mb["done"] * mb["discount"] > 0  # ended by the time limit, not a termination
         next_values = jnp.where(truncated, mb["truncation_value"],
                                 jnp.concatenate([v_fixed[:, 1:], bootstrap[:, None]], axis=1))
-        gae_mt = jax.vmap(advantage_fn, in_axes=(0, 0, 0, 0, 0, None, None))
+        gae_mt = jax.vmap(losses.lambda_return_advantage, in_axes=(0, 0, 0, 0, 0, None, None))
         adv, target = gae_mt(mb["reward"], v_fixed, next_values, mb["discount"], mb["done"], cfg.gamma, cfg.gae_lambda)
         flat_mt = lambda x: x.reshape((-1,) + x.shape[2:])
         keep = ("obs", "raw_action", "log_prob")
@@ -219,14 +201,10 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         return flat_mt(v), rows
 
     def loss_fn(params, normalizer, mb, key):
-        """mb: dict of flat [M, ...] arrays (obs, raw_action, log_prob, advantage, target), or with
-        gae_per_minibatch of [M, T, ...] unrolls (obs, raw_action, log_prob, reward, discount,
-        done, truncation_value) and last_next_obs [M, obs]."""
+        """mb: dict of [M, T, ...] unrolls (obs, raw_action, log_prob, reward, discount, done,
+        truncation_value) and last_next_obs [M, obs]."""
         net_params, value_params = params
-        if cfg.gae_per_minibatch:
-            v, mb = minibatch_gae(value_params, normalizer, mb)
-        else:
-            v = value_net.apply(value_params, running_statistics.normalize(mb["obs"], normalizer))
+        v, mb = minibatch_gae(value_params, normalizer, mb)
         policy = PolicyParams(normalizer=normalizer, network=net_params)
         mean, log_std = network.distribution(policy, mb["obs"])
         log_prob = tanh_gaussian_log_prob(mb["raw_action"], mean, log_std)
@@ -261,32 +239,19 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
             reward = reward.reshape(data.reward.shape)
         reward = cfg.reward_scale * reward
 
-        # SGD uses the normaliser the rollout was collected with, so the first minibatch's ratio
-        # is exactly 1; the batch enters the statistics afterwards, for the next rollout
-        # (normalize_first: before, as Brax does).
+        # The batch enters the observation statistics before SGD, as Brax does.
         normalizer = state.policy.normalizer
-        if cfg.normalize_first and cfg.normalize_observations:
+        if cfg.normalize_observations:
             normalizer = running_statistics.update(normalizer, data.obs)
         norm = lambda x: running_statistics.normalize(x, normalizer)
-        if cfg.gae_per_minibatch:  # whole unrolls [U * B, T, ...]; GAE inside every minibatch
-            seq = lambda x: jnp.swapaxes(x, 1, 2).reshape((sequences, cfg.unroll_length) + x.shape[3:])
-            # V(s') at time-limit truncations (see minibatch_gae), from the rollout's value net.
-            truncation_value = value_net.apply(state.value, norm(data.next_obs)) * data.done * data.discount
-            sgd_data = {"obs": seq(data.obs), "last_next_obs": seq(data.next_obs)[:, -1],
-                        "raw_action": seq(data.raw_action), "log_prob": seq(data.log_prob), "reward": seq(reward),
-                        "discount": seq(data.discount), "done": seq(data.done),
-                        "truncation_value": seq(truncation_value)}
-            rows, per_mb = sequences, sequences // cfg.num_minibatches
-        else:
-            values = value_net.apply(state.value, norm(data.obs))
-            next_values = value_net.apply(state.value, norm(data.next_obs))
-            # GAE over the time axis (1) of every (unroll, env) pair.
-            gae_tb = jax.vmap(advantage_fn, in_axes=(1, 1, 1, 1, 1, None, None), out_axes=1)  # over envs: [T, B]
-            gae_utb = jax.vmap(gae_tb, in_axes=(0, 0, 0, 0, 0, None, None))  # over unrolls: [U, T, B]
-            adv, target = gae_utb(reward, values, next_values, data.discount, data.done, cfg.gamma, cfg.gae_lambda)
-            sgd_data = {"obs": flat(data.obs), "raw_action": flat(data.raw_action), "log_prob": flat(data.log_prob),
-                        "advantage": flat(adv), "target": flat(target)}
-            rows, per_mb = batch, minibatch
+        # Whole unrolls [U * B, T, ...]; GAE inside every minibatch.
+        seq = lambda x: jnp.swapaxes(x, 1, 2).reshape((sequences, cfg.unroll_length) + x.shape[3:])
+        # V(s') at time-limit truncations (see minibatch_gae), from the rollout's value net.
+        truncation_value = value_net.apply(state.value, norm(data.next_obs)) * data.done * data.discount
+        sgd_data = {"obs": seq(data.obs), "last_next_obs": seq(data.next_obs)[:, -1],
+                    "raw_action": seq(data.raw_action), "log_prob": seq(data.log_prob), "reward": seq(reward),
+                    "discount": seq(data.discount), "done": seq(data.done), "truncation_value": seq(truncation_value)}
+        rows, per_mb = sequences, sequences // cfg.num_minibatches
 
         def minibatch_step(carry, mb_and_key):
             params, opt_state = carry
@@ -307,8 +272,6 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
             epoch, ((state.policy.network, state.value), state.opt), jax.random.split(k_sgd, cfg.num_updates_per_batch)
         )
         metrics = jax.tree_util.tree_map(jnp.mean, metrics)
-        if cfg.normalize_observations and not cfg.normalize_first:
-            normalizer = running_statistics.update(normalizer, data.obs)
         env_steps = state.env_steps + batch
         metrics = {**metrics, **ep_metrics, "train/env_steps": env_steps, "train/reward": jnp.mean(reward)}
         if tail_envs:

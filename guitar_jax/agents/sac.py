@@ -128,13 +128,6 @@ def check_reward_fn(reward_fn: RewardFn | None, reward_params: Any, obs_size: in
         )
 
 
-def scan_unroll(cfg: SACConfig, obs_size: int) -> int:
-    """Gradient steps per iteration of the update's scan (SACConfig.scan_unroll, None = by obs size)."""
-    if cfg.scan_unroll is not None:
-        return cfg.scan_unroll
-    return 2 if obs_size <= 128 else 1
-
-
 def make_learning(
     cfg: SACConfig,
     obs_size: int,
@@ -159,7 +152,7 @@ def make_learning(
     q_opt = make_optimizer(cfg.learning_rate, optimistic=cfg.optimistic, **opt_kw)
     alpha_opt = make_optimizer(cfg.learning_rate, optimistic=False, **opt_kw)
     target_entropy = -float(action_size) if cfg.target_entropy is None else float(cfg.target_entropy)
-    unroll = scan_unroll(cfg, obs_size)
+    unroll = 2 if obs_size <= 128 else 1  # gradient steps per scan iteration: fewer carry copies for small nets
 
     def init(key: jax.Array) -> Learner:
         k_pi, k_q = jax.random.split(key)

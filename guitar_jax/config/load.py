@@ -198,11 +198,26 @@ def load_config(algo: str = "guitar", env: str = "humanoid_long_thigh", preset: 
     return cfg.validate()
 
 
+# Keys of switches that were removed, with the behaviour that remains.
+REMOVED_KEYS = {"ppo.normalize_first": True, "ppo.gae_per_minibatch": True, "ppo.advantage": "brax",
+                "disc.optimizer": "oadam", "disc.adam_eps": 1e-8, "sac.scan_unroll": None}
+
+
+def saved_value(saved: dict, key: str):
+    for part in key.split("."):
+        saved = saved[part]
+    return saved
+
+
 def config_from_dict(saved: dict, source: str = "config.json") -> Config:
     """The Config written by `Config.to_json` (a run folder's config.json), validated."""
     flat = _flatten(saved)
     # Runs saved before the key existed (2026-12-18) ended their learners' episodes on terminations.
     flat.setdefault("learner_terminations", True)
+    for key, kept in REMOVED_KEYS.items():  # switches since removed: fine where they held the kept value
+        if key in flat and flat.pop(key) != kept:
+            raise ConfigError(f"{source}: the run used {key}={saved_value(saved, key)!r}, a switch that no longer "
+                              f"exists (the code keeps {key}={kept!r}); start a new run")
     cfg = apply_overrides(Config(), flat, source=source)
     check_env(cfg.env)
     return cfg.validate()

@@ -68,7 +68,6 @@ class SACConfig:
     gsde_log_std_init: float = field(-3.0, "initial log-std of the gSDE noise matrix (SB3's SAC default)")
     actor_uses_updated_critic: bool = field(
         False, "the actor loss reads the critics after this gradient step's critic update (SB3) or before (Brax)")
-    scan_unroll: int | None = field(None, "gradient steps per iteration of the update's scan; none: by obs size")
 
     def validate(self) -> None:
         positive = ("buffer_size", "batch_size", "train_freq", "grad_steps", "total_env_steps", "n_critics")
@@ -85,13 +84,8 @@ class SACConfig:
             raise ValueError(f"SACConfig.lr_schedule must be 'linear' or 'constant', got {self.lr_schedule!r}")
         if self.learning_starts < 0:
             raise ValueError(f"SACConfig.learning_starts must be >= 0, got {self.learning_starts}")
-        if self.scan_unroll is not None and self.scan_unroll <= 0:
-            raise ValueError(f"SACConfig.scan_unroll must be > 0 or None, got {self.scan_unroll}")
         if self.init_alpha <= 0:
             raise ValueError(f"SACConfig.init_alpha must be > 0, got {self.init_alpha}")
-
-
-ADVANTAGES = ("gae", "brax")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,9 +112,6 @@ class PPOConfig:
     policy_hidden: tuple[int, ...] = field((32, 32, 32, 32), "hidden widths of the policy (Brax's PPO)")
     value_hidden: tuple[int, ...] = field((256, 256, 256, 256, 256), "hidden widths of the value net (Brax's PPO)")
     activation: str = field("swish", "hidden activation of both networks: relu | swish | tanh (Brax: swish)")
-    normalize_first: bool = field(True, "the batch enters the observation statistics before the SGD epochs")
-    gae_per_minibatch: bool = field(True, "GAE recomputed in every minibatch of whole unrolls")
-    advantage: str = field("brax", "brax (one-step advantage on the lambda-returns) | gae")
 
     def validate(self) -> None:
         for name in ("unroll_length", "num_unrolls", "num_minibatches", "num_updates_per_batch", "total_env_steps"):
@@ -136,8 +127,6 @@ class PPOConfig:
             raise ValueError(f"PPOConfig.learning_rate must be > 0 and finite, got {self.learning_rate}")
         if self.lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"PPOConfig.lr_schedule must be 'linear' or 'constant', got {self.lr_schedule!r}")
-        if self.advantage not in ADVANTAGES:
-            raise ValueError(f"PPOConfig.advantage must be one of {', '.join(ADVANTAGES)}, got {self.advantage!r}")
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"PPOConfig.activation must be one of {', '.join(ACTIVATIONS)}, got {self.activation!r}")
 
@@ -170,12 +159,10 @@ class BCConfig:
             raise ValueError(f"obs_std_floor must be >= 0, got {self.obs_std_floor}")
 
 
-DISC_OPTIMIZERS = ("oadam", "reset_oadam")
-
-
 @dataclasses.dataclass(frozen=True)
 class DiscriminatorConfig:
-    """The discriminator f(s, a) and its no-regret update (hashable: a static argument)."""
+    """The discriminator f(s, a) and its no-regret update, one optimistic-Adam step per outer
+    iteration (hashable: a static argument)."""
 
     hidden: tuple[int, ...] = field((256, 256), "hidden widths of the ReLU MLP f; [] gives a linear f")
     lr: float = field(8e-4, "initial learning rate of f (paper: 8e-4 MuJoCo, 8e-3 antmaze), decayed linearly")
@@ -184,8 +171,6 @@ class DiscriminatorConfig:
     gp_target: float = field(0.4, "target norm of grad f at the expert-learner interpolates")
     batch_size: int = field(4096, "(s, a) pairs per side (expert, learner) in one update")
     features: str | tuple[int, ...] = field("full", "what f sees: full (obs, action) | state (obs) | [obs indices]")
-    optimizer: str = field("oadam", "oadam (persistent optimistic Adam) | reset_oadam")
-    adam_eps: float = field(1e-8, "Adam's epsilon")
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", _hidden(self.hidden))
@@ -199,10 +184,6 @@ class DiscriminatorConfig:
             raise ValueError(f"gp_target must be >= 0, got {self.gp_target}")
         if not (isinstance(self.batch_size, int) and self.batch_size > 0):
             raise ValueError(f"batch_size must be a positive int, got {self.batch_size!r}")
-        if not self.adam_eps > 0:
-            raise ValueError(f"adam_eps must be > 0, got {self.adam_eps}")
-        if self.optimizer not in DISC_OPTIMIZERS:
-            raise ValueError(f"optimizer must be one of {DISC_OPTIMIZERS}, got {self.optimizer!r}")
         features = self.features
         views = f"features must be one of {FEATURE_VIEWS} or a tuple of obs indices, got {features!r}"
         if isinstance(features, str):

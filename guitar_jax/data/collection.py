@@ -144,8 +144,7 @@ def _chunk_fn(env, num_envs: int, limit: int, network: PolicyNetwork | None, det
     `limit` is the wrapper's episode length: a cut at max_t resets the env right there, so no steps
     past the cut are simulated.
     """
-    # pool_redraw "step": every recorded episode starts from its own draw.
-    venv = TrainEnv(env, num_envs=num_envs, episode_length=limit, pool_redraw="step")
+    venv = TrainEnv(env, num_envs=num_envs, episode_length=limit)
     act_size = env.action_size
     goal_size = int(getattr(env, "goal_size", 0))
 
@@ -161,6 +160,8 @@ def _chunk_fn(env, num_envs: int, limit: int, network: PolicyNetwork | None, det
         random_action = jax.random.uniform(k_rand, (num_envs, act_size), minval=-1.0, maxval=1.0)
         action = jnp.where(trembled[:, None], random_action, action)
         nxt = venv.step(state, action)
+        # Refreshed after the record: every recorded episode starts from its own draw (a no-op but in the pool).
+        nxt_refreshed = venv.refresh(nxt)
         rec = {
             "obs": obs,
             "action": action,
@@ -175,7 +176,7 @@ def _chunk_fn(env, num_envs: int, limit: int, network: PolicyNetwork | None, det
         }
         if goal_size:  # the env keeps the episode goal [B, g] in info (empty for locomotion)
             rec["goal"] = state.info["goal"]
-        return (nxt, key, params, p), rec
+        return (nxt_refreshed, key, params, p), rec
 
     @jax.jit
     def chunk(state, key, params, p):

@@ -26,18 +26,16 @@ class TrainEnv:
       when its episode ends (as cheap as Brax's reset to the first state). Best on a GPU, where a
       batch of B resets costs about what a chunk does, and the chunks' loop, gathers and scatters
       cost more than the physics they save. The pending states are drawn again, all B in one
-      batch, as `pool_redraw` says:
-        - "refresh" (default): when `refresh(state)` is called and some env has taken its pending
-          state since the last draw. PPO and SAC call it once per train step, so `step` holds no
-          conditional (on XLA:GPU a `lax.cond` reads its predicate on the host: a sync per env
-          step). An env whose episode ends twice between refreshes takes the same pending state
-          again (Brax's AutoResetWrapper always resets an env to its one first state).
-        - "step": inside `step`, on the first step where an env would take its pending state a
-          second time (one `lax.cond` per step): every reset a fresh draw, whoever steps the env.
+      batch, when `refresh(state)` is called and some env has taken its pending state since the
+      last draw. PPO and SAC call it once per train step, so `step` holds no conditional (on
+      XLA:GPU a `lax.cond` reads its predicate on the host: a sync per env step). An env whose
+      episode ends twice between refreshes takes the same pending state again (Brax's
+      AutoResetWrapper always resets an env to its one first state); a caller that wants every
+      reset a fresh draw refreshes after every step.
     - "auto" (default): "chunks" on a CPU, "pool" on a GPU or TPU.
 
-    Every reset is a draw of the same distribution (with pool_redraw="refresh", an env's repeats
-    between refreshes are the same draw), so the modes agree in distribution, not bit for bit.
+    Every reset is a draw of the same distribution (in the pool, an env's repeats between
+    refreshes are the same draw), so the modes agree in distribution, not bit for bit.
 
     `terminations=False` ignores the task's termination (a fall, a maze's success): episodes then
     end only at the time limit, a fixed horizon (the IRL learner's with Config.learner_terminations
@@ -51,11 +49,10 @@ class TrainEnv:
     """
 
     AUTO_RESETS = ("auto", "chunks", "pool")
-    POOL_REDRAWS = ("refresh", "step")
 
     def __init__(self, env: MjxEnv, num_envs: int, resets: ResetBuffer | None = None, alpha: float = 0.0,
                  episode_length: int | None = None, start_only: int = 0, terminations: bool = True,
-                 auto_reset: str = "auto", pool_redraw: str = "refresh"):
+                 auto_reset: str = "auto"):
         if num_envs <= 0:
             raise ValueError(f"num_envs must be > 0, got {num_envs}")
         if not 0 <= start_only <= num_envs:
@@ -66,11 +63,8 @@ class TrainEnv:
             raise ValueError(f"alpha={alpha} needs a ResetBuffer (resets=...); pass resets or alpha=0")
         if auto_reset not in self.AUTO_RESETS:
             raise ValueError(f"auto_reset must be one of {', '.join(self.AUTO_RESETS)}, got {auto_reset!r}")
-        if pool_redraw not in self.POOL_REDRAWS:
-            raise ValueError(f"pool_redraw must be one of {', '.join(self.POOL_REDRAWS)}, got {pool_redraw!r}")
         if resets is not None:
             resets.check(env)
-        self.pool_redraw = pool_redraw
         self.auto_reset = backend_auto_reset() if auto_reset == "auto" else auto_reset
         self.env = env
         self.num_envs = num_envs
@@ -160,30 +154,23 @@ class TrainEnv:
             fresh = jax.tree.map(lambda new, old: _where_rows(used, new, old), fresh, pending)
         return fresh, jnp.zeros_like(used), carry_keys
 
-    def _draw_pending_if(self, pred: jax.Array, pending: dict, used: jax.Array, rng: jax.Array):
-        """`_draw_pending` under one `lax.cond` on `pred`, else (pending, used, rng) unchanged."""
-        return jax.lax.cond(pred, self._draw_pending, lambda p, u, r: (p, u, r), pending, used, rng)
-
     def refresh(self, state: State) -> State:
-        """With auto_reset "pool" and pool_redraw "refresh": new pending reset states for the envs
-        that took theirs since the last draw (all B drawn, in one batch, if any did; one
-        `lax.cond`). Otherwise the state unchanged. Call it between batches of steps (PPO and SAC
-        do, once per train step)."""
-        if self.auto_reset != "pool" or self.pool_redraw != "refresh":
+        """With auto_reset "pool": new pending reset states for the envs that took theirs since the
+        last draw (all B drawn, in one batch, if any did; one `lax.cond`). Otherwise the state
+        unchanged. Call it between batches of steps (PPO and SAC do, once per train step)."""
+        if self.auto_reset != "pool":
             return state
         info = state.info
-        pending, used, rng = self._draw_pending_if(
-            jnp.any(info["reset_pending_used"]), info["reset_pending"], info["reset_pending_used"], info["rng"])
+        pending, used, rng = jax.lax.cond(jnp.any(info["reset_pending_used"]), self._draw_pending,
+                                          lambda p, u, r: (p, u, r), info["reset_pending"],
+                                          info["reset_pending_used"], info["rng"])
         return state.replace(info={**info, "rng": rng, "reset_pending": pending, "reset_pending_used": used})
 
     def _take_pending(self, state: State) -> State:
-        """Done envs take their pending reset state (with pool_redraw "step", drawn again first if
-        one was taken already; with "refresh", taken again)."""
+        """Done envs take their pending reset state (taken again if taken since the last refresh)."""
         info, done = state.info, state.done > 0
         env_keys = self._env_keys(info)
         pending, used, rng = info["reset_pending"], info["reset_pending_used"], info["rng"]
-        if self.pool_redraw == "step":
-            pending, used, rng = self._draw_pending_if(jnp.any(done & used), pending, used, rng)
         pick = lambda new, old: _where_rows(done, new, old)
         ps = jax.tree.map(pick, pending["pipeline_state"], state.pipeline_state)
         env_info = jax.tree.map(pick, pending["info"], {k: info[k] for k in env_keys})

@@ -17,20 +17,13 @@ roughly 0.4-Lipschitz along the expert-learner segments, i.e. a bounded reward c
 Everything here is a pure function of a frozen `DiscriminatorConfig` (hashable: pass it as a static
 argument) and pytrees, so it jits, scans and vmaps over seeds.
 
-No-regret step (`DiscriminatorConfig.optimizer`), a deliberate choice:
-  * "oadam" (default): one optimistic-Adam step per outer iteration with persistent moments,
-    u_t = -lr_t (2 r_t - r_{t-1}), r_t the Adam direction, lr_t = lr (1 - t / total_iterations)
-    (linear decay over outer iterations). This is the optimistic online-gradient method that the
-    paper names (Daskalakis et al. 2018) run as a no-regret learner over the outer iterations:
-    the optimism term is the previous iteration's direction. (optax's first optimistic step is
-    -lr r_1, not -2 lr r_1, since it takes r_0 = r_1.)
-  * "reset_oadam": reproduces the public PyTorch code, which builds a fresh OAdam every outer
-    iteration and takes one step. PyTorch OAdam's first step is x - 2 lr m_1 / (sqrt(v_1) + eps)
-    with zero previous update, and with bias correction m_1 / sqrt(v_1) = sign(g): the update
-    is u_t = -2 lr_t g / (|g| + eps), a signed-gradient step of size 2 lr_t. No state carries
-    over, so it is a sign-SGD method with a decaying step, not an optimistic one.
-We default to "oadam" because it is the method the paper describes and the one whose optimism
-(and no-regret reading) is meaningful; "reset_oadam" is there to match the public code's numbers.
+No-regret step: one optimistic-Adam step per outer iteration with persistent moments,
+u_t = -lr_t (2 r_t - r_{t-1}), r_t the Adam direction, lr_t = lr (1 - t / total_iterations)
+(linear decay over outer iterations): the optimistic online-gradient method that the paper names
+(Daskalakis et al. 2018), run as a no-regret learner over the outer iterations, the optimism term
+being the previous iteration's direction. (optax's first optimistic step is -lr r_1, not
+-2 lr r_1, since it takes r_0 = r_1.) The public PyTorch code builds a fresh OAdam every outer
+iteration instead, which makes each update a signed-gradient step of size 2 lr_t.
 """
 
 from typing import Any, Mapping
@@ -202,14 +195,8 @@ def update(
         state.params
     )
     lr_t = learning_rate(cfg, state.step, total_iterations)
-    if cfg.optimizer == "oadam":
-        direction, opt_state = _tx(cfg).update(grads, state.opt_state, state.params)
-        updates = jax.tree.map(lambda u: lr_t * u, direction)
-    else:  # "reset_oadam": the first step of a fresh PyTorch OAdam, -2 lr m_1 / (sqrt(v_1) + eps).
-        adam = optax.scale_by_adam(eps=cfg.adam_eps)
-        direction, _ = adam.update(grads, adam.init(state.params), state.params)
-        updates = jax.tree.map(lambda u: -2.0 * lr_t * u, direction)
-        opt_state = state.opt_state
+    direction, opt_state = _tx(cfg).update(grads, state.opt_state, state.params)
+    updates = jax.tree.map(lambda u: lr_t * u, direction)
     params = optax.apply_updates(state.params, updates)
     metrics = dict(metrics, **{"disc/lr": lr_t})
     return DiscState(params=params, opt_state=opt_state, step=state.step + 1), metrics

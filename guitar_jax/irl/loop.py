@@ -151,9 +151,7 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     else:
         agent = ppo.make(dataclasses.replace(cfg.ppo, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder,
                          tail_envs=tail)
-    # pool_redraw "step": the learner's samples never repeat a start state within a call.
-    learner_env = TrainEnv(env, cfg.learner_trajectories, terminations=terminations, auto_reset=auto_reset,
-                           pool_redraw="step")
+    learner_env = TrainEnv(env, cfg.learner_trajectories, terminations=terminations, auto_reset=auto_reset)
 
     def init(key: jax.Array) -> IRLState:
         k_solver, k_disc, k_state = jax.random.split(key, 3)
@@ -181,7 +179,8 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         def body(state, xs):
             t, k = xs
             action = act(state.obs, t, k)
-            return learner_env.step(state, action), (state.obs, action)
+            # refresh after every step: the learner's samples never repeat a start state (a no-op but in the pool).
+            return learner_env.refresh(learner_env.step(state, action)), (state.obs, action)
 
         xs = (jnp.arange(horizon), jax.random.split(k_run, horizon))
         _, (obs, action) = jax.lax.scan(body, state, xs)
