@@ -12,7 +12,7 @@ import pytest
 
 import guitar_jax as gj
 from guitar_jax.agents import replay, td3bc
-from guitar_jax.agents.policy import DeterministicPolicyNetwork, load_policy, save_policy
+from guitar_jax.policy import DeterministicPolicyNetwork, load_policy, save_policy
 from guitar_jax.envs.wrapper import TrainEnv
 from guitar_jax.types import Transition
 

@@ -60,7 +60,7 @@ from brax.training.acme import running_statistics
 from guitar_jax.agents import replay as replay_lib
 from guitar_jax.agents.critic import QEnsemble, split_input_pays
 from guitar_jax.agents.losses import polyak, soft_q_target
-from guitar_jax.agents.policy import DeterministicPolicyNetwork, PolicyParams
+from guitar_jax.policy import DeterministicPolicyNetwork, PolicyParams
 from guitar_jax.agents.sac import RewardFn, check_reward_fn, episode_metrics
 from guitar_jax.optim import make_optimizer
 from guitar_jax.types import Transition

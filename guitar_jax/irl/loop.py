@@ -31,8 +31,8 @@ import jax
 import jax.numpy as jnp
 
 from guitar_jax.agents import ppo, sac
-from guitar_jax.agents.policy import PolicyNetwork, PolicyParams, SDEPolicyNetwork
-from guitar_jax.envs.wrapper import TrainEnv
+from guitar_jax.policy import PolicyNetwork, PolicyParams, SDEPolicyNetwork
+from guitar_jax.envs.wrapper import TrainEnv, backend_auto_reset
 from guitar_jax.irl import discriminator as disc_lib
 from guitar_jax.resets import ResetBuffer
 
@@ -103,6 +103,14 @@ def rollout_learner_envs(cfg, calls: int, horizon: int) -> int:
     return envs
 
 
+def auto_reset_mode(cfg) -> str:
+    """cfg.auto_reset made concrete: "chunks" for seeds > 1 (vmapped, a lax.cond runs both
+    branches, so the pool would redraw on every solver and learner step), else the backend's."""
+    if cfg.auto_reset != "auto":
+        return cfg.auto_reset
+    return "chunks" if cfg.seeds > 1 else backend_auto_reset()
+
+
 def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     """The IRL algorithm of `cfg` (a guitar_jax.config.Config) on the learner env `env`.
 
@@ -123,11 +131,7 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     horizon = env.episode_length
     tail = rollout_learner_envs(cfg, calls, horizon) if cfg.learner_source == "rollout" else 0
     terminations = cfg.learner_terminations
-    from guitar_jax.config import resolved_auto_reset  # local: config imports guitar_jax.irl (its DiscriminatorConfig)
-
-    # chunks for vmapped seeds: there the pool would redraw on every solver step (refresh) and every
-    # learner env step (pool_redraw "step").
-    auto_reset = resolved_auto_reset(cfg)
+    auto_reset = auto_reset_mode(cfg)
     venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha, start_only=tail, terminations=terminations,
                     auto_reset=auto_reset)
     per_iteration = calls * per_call
@@ -147,9 +151,7 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     else:
         agent = ppo.make(dataclasses.replace(cfg.ppo, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder,
                          tail_envs=tail)
-    # pool_redraw "step": the learner's samples never repeat a start state within a call.
-    learner_env = TrainEnv(env, cfg.learner_trajectories, terminations=terminations, auto_reset=auto_reset,
-                           pool_redraw="step")
+    learner_env = TrainEnv(env, cfg.learner_trajectories, terminations=terminations, auto_reset=auto_reset)
 
     def init(key: jax.Array) -> IRLState:
         k_solver, k_disc, k_state = jax.random.split(key, 3)
@@ -177,7 +179,8 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         def body(state, xs):
             t, k = xs
             action = act(state.obs, t, k)
-            return learner_env.step(state, action), (state.obs, action)
+            # refresh after every step: the learner's samples never repeat a start state (a no-op but in the pool).
+            return learner_env.refresh(learner_env.step(state, action)), (state.obs, action)
 
         xs = (jnp.arange(horizon), jax.random.split(k_run, horizon))
         _, (obs, action) = jax.lax.scan(body, state, xs)
