@@ -12,6 +12,16 @@ import jax
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
+def pin_cpus(threads: int) -> None:
+    """Keeps this process on its first `threads` CPUs (no-op where it has no more, or off Linux).
+
+    Call it from a script's main() before its first JAX computation: XLA sizes its CPU thread pool
+    to the affinity when its backend starts, not when jax is imported.
+    """
+    if hasattr(os, "sched_setaffinity") and threads < len(os.sched_getaffinity(0)):
+        os.sched_setaffinity(0, sorted(os.sched_getaffinity(0))[:threads])
+
+
 def machine() -> str:
     """A short machine label, e.g. 'cpu2-AMD-EPYC' or 'gpu-NVIDIA-H100-80GB-HBM3'."""
     dev = jax.devices()[0]

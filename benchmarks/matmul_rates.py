@@ -20,30 +20,26 @@ import os
 import platform
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
+
+try:
+    from benchmarks.common import best_time, pin_cpus
+except ImportError:  # run as a script
+    from common import best_time, pin_cpus
+
 CHAIN_STEPS = 64
 N = 256
 
 
-def _parse():
+def parse(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--threads", type=int, default=2, help="CPU cores both libraries may use")
     p.add_argument("--rounds", type=int, default=20)
     p.add_argument("--xla-only", action="store_true", help="skip torch (benchmarks/common.py's YNNPACK probe)")
     p.add_argument("--out", default=None)
-    return p.parse_args()
+    return p.parse_args(argv)
 
-
-ARGS = _parse()
-if hasattr(os, "sched_setaffinity") and ARGS.threads < os.cpu_count():
-    os.sched_setaffinity(0, set(range(ARGS.threads)))
-
-import jax  # noqa: E402  (after the affinity is set, so XLA sizes its thread pool to it)
-import jax.numpy as jnp  # noqa: E402
-
-try:
-    from benchmarks.common import best_time  # noqa: E402
-except ImportError:  # run as a script
-    from common import best_time  # noqa: E402
 
 CHAIN_FLOPS = 3 * 2 * N**3 * CHAIN_STEPS
 BIG_FLOPS = 2 * 2048**3
@@ -88,18 +84,20 @@ def torch_rates(rounds: int, threads: int) -> dict:
             "matmul2048_gflops": BIG_FLOPS / best_time(lambda: a @ a, repeats=max(4, rounds // 3)) / 1e9}
 
 
-def main():
+def main(argv=None):
+    args = parse(argv)
+    pin_cpus(args.threads)  # before the first computation: XLA sizes its thread pool to the affinity
     date = datetime.date.today().isoformat()
     result = {"benchmark": "matmul_rates", "date": date, "machine": platform.processor() or platform.machine(),
-              "jax": jax.__version__, "threads": ARGS.threads, "rounds": ARGS.rounds,
-              "command": f"python benchmarks/matmul_rates.py --threads {ARGS.threads} --rounds {ARGS.rounds}",
+              "jax": jax.__version__, "threads": args.threads, "rounds": args.rounds,
+              "command": f"python benchmarks/matmul_rates.py --threads {args.threads} --rounds {args.rounds}",
               "load_avg_1m_start": os.getloadavg()[0], "xla_flags": os.environ.get("XLA_FLAGS", "")}
-    result["xla"] = xla_rates(ARGS.rounds)
-    result["torch"] = {"skipped": "--xla-only"} if ARGS.xla_only else torch_rates(ARGS.rounds, ARGS.threads)
+    result["xla"] = xla_rates(args.rounds)
+    result["torch"] = {"skipped": "--xla-only"} if args.xla_only else torch_rates(args.rounds, args.threads)
     t = result["torch"]
     if "chain256_gflops" in t:
         result["torch_over_xla"] = {k: t[k] / result["xla"][k] for k in ("chain256_gflops", "matmul2048_gflops")}
-    out = Path(ARGS.out or Path(__file__).parent / "results" / f"matmul_rates-{date}.json")
+    out = Path(args.out or Path(__file__).parent / "results" / f"matmul_rates-{date}.json")
     out.write_text(json.dumps(result, indent=1) + "\n")
     print(json.dumps(result))
     print(f"wrote {out}")

@@ -133,23 +133,11 @@ def row_env(p: Profile, ctx: dict) -> tuple[dict, list]:
 
 
 # --- row 2 ------------------------------------------------------------------------------------
-def load_sac_update():
-    """benchmarks/sac_update.py parses its CLI (and may pin CPU affinity) at import: import it
-    with an argv that keeps every core."""
-    argv = sys.argv
-    sys.argv = ["sac_update.py", "--threads", str(os.cpu_count() or 1)]
-    try:
-        from benchmarks import sac_update
-    finally:
-        sys.argv = argv
-    return sac_update
-
-
 def row_update(p: Profile, ctx: dict) -> tuple[dict, list]:
     from benchmarks import ppo_update
+    from benchmarks import sac_update as su
     from guitar_jax.agents import ppo
 
-    su = load_sac_update()
     args = argparse.Namespace(batch=256, grad_steps=p.sac_grad_steps, hidden=256, obs=27, act=8, gsde=False)
     print(f"[2] updates: SAC ({args.grad_steps} grad steps/call, batch {args.batch}), Brax SAC, PPO on "
           f"{p.ppo_envs} envs, matmul", flush=True)

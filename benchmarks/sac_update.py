@@ -29,8 +29,21 @@ import sys
 import time
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
+import optax
 
-def _parse():
+from guitar_jax.agents import replay as replay_lib
+from guitar_jax.agents import sac
+from guitar_jax.types import Transition
+
+try:
+    from benchmarks.common import pin_cpus, ynnpack_matmul_gflops
+except ImportError:  # run as a script
+    from common import pin_cpus, ynnpack_matmul_gflops
+
+
+def parse(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--threads", type=int, default=2, help="CPU cores XLA may use (taskset affinity)")
     p.add_argument("--rounds", type=int, default=5, help="interleaved timing rounds; best round counts")
@@ -41,25 +54,8 @@ def _parse():
     p.add_argument("--hidden", type=int, default=256, help="width of the 2 hidden layers")
     p.add_argument("--gsde", action="store_true", help="our update with gSDE's policy (the paper's setting)")
     p.add_argument("--out", default=str(Path(__file__).parent / "results" / "sac_update.json"))
-    return p.parse_args()
+    return p.parse_args(argv)
 
-
-ARGS = _parse()
-if hasattr(os, "sched_setaffinity") and ARGS.threads < os.cpu_count():
-    os.sched_setaffinity(0, set(range(ARGS.threads)))
-
-import jax  # noqa: E402  (after the affinity is set, so XLA sizes its thread pool to it)
-import jax.numpy as jnp  # noqa: E402
-import optax  # noqa: E402
-
-from guitar_jax.agents import replay as replay_lib  # noqa: E402
-from guitar_jax.agents import sac  # noqa: E402
-from guitar_jax.types import Transition  # noqa: E402
-
-try:
-    from benchmarks.common import ynnpack_matmul_gflops  # noqa: E402
-except ImportError:  # run as a script
-    from common import ynnpack_matmul_gflops  # noqa: E402
 
 BUFFER = 100_000
 
@@ -309,8 +305,9 @@ def measure(args, rounds: int, threads: int, extra: dict | None = None) -> tuple
     return result, {name: best[name] for name in (extra or {})}
 
 
-def main():
-    args = ARGS
+def main(argv=None):
+    args = parse(argv)
+    pin_cpus(args.threads)  # before the first computation: XLA sizes its thread pool to the affinity
     r, _ = measure(args, args.rounds, args.threads)
     print(json.dumps(r))
     print(

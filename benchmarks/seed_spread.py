@@ -21,14 +21,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-import guitar_jax as gj  # noqa: E402
-from guitar_jax.data import get_dataset  # noqa: E402
-from guitar_jax.evaluate import make_evaluator  # noqa: E402
-from test_irl import small_config  # noqa: E402
+import guitar_jax as gj
+from guitar_jax.data import get_dataset
+from guitar_jax.evaluate import make_evaluator
 
 
 def main(argv):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the test's own config
+    from test_irl import small_config
+
     extra = json.loads(argv[0]) if argv else {}
     steps = int(argv[1]) if len(argv) > 1 else 200_000
     expert, offline = get_dataset("pointmass_expert"), get_dataset("pointmass_offline")
