@@ -1,11 +1,13 @@
 """Brax's own PPO trainer runs on our env unchanged: the env is a brax.envs.base.Env."""
 
 import numpy as np
+import pytest
 
 import guitar_jax as gj
 from guitar_jax.brax_compat import install_brax_shim
 
 
+@pytest.mark.slow
 def test_brax_ppo_train_runs_on_our_env():
     install_brax_shim()
     from brax.training.agents.ppo import train as ppo

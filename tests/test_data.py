@@ -232,6 +232,7 @@ def pm():
     return types.SimpleNamespace(env=env, network=network, params=params, ds=ds)
 
 
+@pytest.mark.slow
 def test_collected_dataset_is_whole_episodes(pm):
     ds, env = pm.ds, pm.env
     assert N <= len(ds) < N + N_ENVS * env.episode_length
@@ -250,6 +251,7 @@ def test_collected_dataset_is_whole_episodes(pm):
     ds.check_env(env)
 
 
+@pytest.mark.slow
 def test_recorded_action_is_the_executed_one(pm):
     ds = pm.ds
     mode = np.asarray(pm.network.mode(pm.params, ds.obs))
@@ -259,12 +261,14 @@ def test_recorded_action_is_the_executed_one(pm):
     assert np.all(np.abs(ds.action) <= 1.0)
 
 
+@pytest.mark.slow
 def test_tremble_fraction_matches_p(pm):
     n, p = len(pm.ds), pm.ds.meta.tremble
     sigma = np.sqrt(p * (1 - p) / n)
     assert abs(pm.ds.trembled.mean() - p) < 4 * sigma, (pm.ds.trembled.mean(), p, sigma)
 
 
+@pytest.mark.slow
 def test_states_restore_the_recorded_observations(pm):
     import jax
 
@@ -277,6 +281,7 @@ def test_states_restore_the_recorded_observations(pm):
     np.testing.assert_array_equal(np.asarray(states.info["t"]), ds.t[rows])
 
 
+@pytest.mark.slow
 def test_collection_is_deterministic_for_a_seed(pm):
     from guitar_jax.data import collect
 
@@ -289,6 +294,7 @@ def test_collection_is_deterministic_for_a_seed(pm):
     assert not np.array_equal(other.obs[:m], pm.ds.obs[:m])
 
 
+@pytest.mark.slow
 def test_random_policy_and_cut_at_max_t(pm):
     from guitar_jax.data import collect
 
@@ -305,6 +311,7 @@ def test_random_policy_and_cut_at_max_t(pm):
     assert abs(ds.action.mean()) < 0.1 and abs(ds.action.std() - 3 ** -0.5) < 0.05
 
 
+@pytest.mark.slow
 def test_collected_dataset_refused_for_another_model(pm, tmp_path):
     ds, env = pm.ds, pm.env
     other = types.SimpleNamespace(name="pointmass_heavy", fingerprint="0" * 16, nq=env.nq, nv=env.nv,
@@ -319,6 +326,7 @@ def test_collected_dataset_refused_for_another_model(pm, tmp_path):
         back.check_env(env)
 
 
+@pytest.mark.slow
 def test_policy_names_and_settings(pm, tmp_path, monkeypatch):
     from guitar_jax.agents.policy import save_policy
     from guitar_jax.data import collection as collect_mod
@@ -360,6 +368,7 @@ def test_policy_names_and_settings(pm, tmp_path, monkeypatch):
     assert_same(first, second)
 
 
+@pytest.mark.slow
 def test_cli_collect_and_info(pm, tmp_path, capsys):
     from guitar_jax.agents.policy import save_policy
     from guitar_jax.data.__main__ import main

@@ -103,6 +103,7 @@ def test_spec_naming_missing_joint_names_file_and_field(tmp_path, monkeypatch):
         load_spec("few")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,warmup", [("ant", 10), ("humanoid", 14)])
 def test_mjx_step_matches_native_mujoco(name, warmup):
     """Same state, same controls: MJX (float32) vs mujoco.mj_step (float64), Newton solver both.
@@ -133,6 +134,7 @@ def test_mjx_step_matches_native_mujoco(name, warmup):
     np.testing.assert_allclose(s2.pipeline_state.qvel, data.qvel, atol=1e-3 * scale)
 
 
+@pytest.mark.slow
 def test_jitted_step_compiles_once_and_types_match():
     env, reset, step = jitted("ant")
     s0 = reset(jax.random.key(0))
@@ -146,6 +148,7 @@ def test_jitted_step_compiles_once_and_types_match():
         assert (x.shape, x.dtype, x.weak_type) == (y.shape, y.dtype, y.weak_type)
 
 
+@pytest.mark.slow
 def test_ant_driven_into_maze_wall_does_not_pass():
     """An ant thrown at +y 6 m/s (and up 2 m/s) towards the wall below its start cell stops at it.
 
@@ -183,6 +186,7 @@ def test_maze_contact_limit_is_what_mjx_reads_and_keeps_brax_numerics():
     np.testing.assert_array_equal(maze.task.init_qpos, ant.task.init_qpos)  # Brax's init_qpos numeric kept
 
 
+@pytest.mark.slow
 def test_maze_contact_limit_leaves_the_accelerations_unchanged():
     """Ants pressed into the U-maze's walls: qacc with the 24-contact limit equals the unlimited model's."""
     import dataclasses
@@ -209,8 +213,8 @@ def test_maze_contact_limit_leaves_the_accelerations_unchanged():
     np.testing.assert_allclose(b, a, rtol=1e-4, atol=1e-4 * (1.0 + np.abs(a).max()))
 
 
-@pytest.mark.parametrize("name", ["pointmass", "ant_long_legs", "humanoid_long_thigh", "antmaze_block",
-                                  "antmaze_block_expert", "antmaze_time"])
+@pytest.mark.parametrize("name", ["pointmass"] + [pytest.param(n, marks=pytest.mark.slow) for n in (  # an MJX compile each
+    "ant_long_legs", "humanoid_long_thigh", "antmaze_block", "antmaze_block_expert", "antmaze_time")])
 def test_smoke(name):
     env = gj.make_env(name)
     run = jax.jit(lambda k, a: env.step(env.reset(k), a))

@@ -20,6 +20,7 @@ def test_num_envs_must_be_positive():
         train.train("pointmass", num_envs=0)
 
 
+@pytest.mark.slow
 def test_check_reevaluates_a_shipped_policy_here():
     from guitar_jax.experts import check
 
@@ -85,6 +86,7 @@ def resumed_pointmass(tmp_path_factory):
     return state_dir, first, second, lines
 
 
+@pytest.mark.slow
 def test_training_resumes_from_its_state_dir(resumed_pointmass):
     _, (_, p1, prov1), (_, p2, prov2), lines = resumed_pointmass
     assert prov1["env_steps"] == 25_600 and prov1["calls"] == 1
@@ -96,6 +98,7 @@ def test_training_resumes_from_its_state_dir(resumed_pointmass):
     assert max(jax.tree.leaves(moved)) > 0  # it trained on from there
 
 
+@pytest.mark.slow
 def test_resume_with_nothing_left_to_do_only_evaluates(resumed_pointmass):
     state_dir, _, (_, p2, _), _ = resumed_pointmass
     _, p3, prov3 = train.train("pointmass", env_steps=51_200, state_dir=state_dir, log=lambda m: None)
@@ -104,6 +107,7 @@ def test_resume_with_nothing_left_to_do_only_evaluates(resumed_pointmass):
     assert all(jax.tree.leaves(same))
 
 
+@pytest.mark.slow
 def test_resume_refuses_a_state_of_another_env_or_a_corrupt_file(resumed_pointmass, tmp_path):
     import shutil
 
@@ -128,6 +132,7 @@ def test_resume_refuses_a_state_of_another_env_or_a_corrupt_file(resumed_pointma
         train.train("pointmass", env_steps=51_200, state_dir=other, log=lambda m: None)
 
 
+@pytest.mark.slow
 def test_a_run_cut_off_mid_way_leaves_its_last_periodic_state(tmp_path):
     """save_every=0 saves after every logged chunk: a process killed later resumes from there."""
     from guitar_jax.experts import resume

@@ -72,6 +72,7 @@ def gsde_agent():
     return env, agent, jax.jit(agent.step)
 
 
+@pytest.mark.slow
 def test_collection_holds_one_noise_matrix_per_env_for_a_call():
     # With a 4-wide latent and 2 actions, pre-tanh residuals atanh(a_t) - mean(s_t) = z(s_t) @ W
     # over 16 steps of one env are 32 equations in W's 8 entries: they fit exactly only if W
@@ -95,6 +96,7 @@ def test_collection_holds_one_noise_matrix_per_env_for_a_call():
         assert np.abs(resid).max() > 1e-2  # there was exploration noise to fit
 
 
+@pytest.mark.slow
 def test_sac_with_gsde_learns_pointmass(gsde_agent):
     env, agent, step = gsde_agent
     evaluate = make_evaluator(env, agent.network)
@@ -109,6 +111,7 @@ def test_sac_with_gsde_learns_pointmass(gsde_agent):
     assert after > -30.0 and after > 0.3 * rand, (rand, after)
 
 
+@pytest.mark.slow
 def test_learner_episodes_hold_the_noise_as_the_collector():
     # The discriminator's learner samples come from the SAC collector's behaviour: with gSDE one
     # noise matrix per episode held for train_freq steps, then a new one. Same least-squares

@@ -40,6 +40,7 @@ def references(pointmass_data):
             "random": float(make_evaluator(env, None, 32)(None, k)["eval/return"])}
 
 
+@pytest.mark.slow
 def test_guitar_learns_pointmass_past_threshold(pointmass_data, references):
     """GUITAR (PPO, offline resets) from 100 expert episodes: more than 70% of the way from random
     to expert in ground-truth return after 200k env steps (the reward is never seen).
@@ -68,6 +69,7 @@ def readme_example() -> str:
     return section[section.index("```python") + len("```python"):section.index("```", section.index("```python") + 9)]
 
 
+@pytest.mark.slow
 def test_readme_library_example_vmaps_over_seeds(pointmass_data):
     """The README's library example runs as written, and a seed's outer iteration under its
     jit(vmap(step)) is bit for bit the same whichever seeds share the batch: nothing leaks across
@@ -147,6 +149,7 @@ def test_filter_on_another_body_is_refused():
         build_resets(cfg, gj.make_env("ant_long_legs"), Fake(), None, jax.random.key(0))
 
 
+@pytest.mark.slow
 def test_paper_preset_sac_runs_through_its_warm_up(tmp_path, pointmass_data):
     """The paper preset's SAC (with gSDE) end to end, scaled down: its first outer iteration ends
     before learning_starts, when SAC's update metrics are NaN placeholders; the run must go on
@@ -165,6 +168,7 @@ def test_paper_preset_sac_runs_through_its_warm_up(tmp_path, pointmass_data):
     assert all(np.isfinite(r["train/critic_loss"]) and r["train/grad_steps"] > 0 for r in rows[1:])
 
 
+@pytest.mark.slow
 def test_ppo_learner_samples_can_ride_in_the_rollout(pointmass_data):
     """learner_source="rollout": the discriminator's learner samples are the PPO batch's last L
     envs (start resets only): L = ceil(4 episodes x H=100 / samples per env per iteration), at most
@@ -183,6 +187,7 @@ def test_ppo_learner_samples_can_ride_in_the_rollout(pointmass_data):
         small_config(learner_source="rollout", solver="sac")
 
 
+@pytest.mark.slow
 def test_reward_shift_pays_every_learner_sample_at_least_zero(pointmass_data):
     """reward_shift="learner_max": after an iteration the solver's reward params are (f, c) with
     c = max f over that iteration's learner samples (re-drawn here from the same key), so
@@ -228,6 +233,7 @@ def test_one_seed_steps_without_vmap_so_its_conds_stay_conds():
     assert small_config().auto_reset == "chunks" and small_config(auto_reset="pool").auto_reset == "pool"
 
 
+@pytest.mark.slow
 def test_reference_returns_use_reference_episodes(pointmass_data, monkeypatch):
     """reference_returns evaluates every reference policy over cfg.reference_episodes episodes
     (not eval_episodes): the joint evaluator it builds is asked for that many, and every reference

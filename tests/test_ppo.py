@@ -40,6 +40,7 @@ def setup():
     return env, agent, jax.jit(agent.step), jax.jit(agent.init)
 
 
+@pytest.mark.slow
 def test_ppo_learns_pointmass(setup):
     env, agent, step, init = setup
     evaluate = make_evaluator(env, agent.network)
@@ -56,6 +57,7 @@ def test_ppo_learns_pointmass(setup):
     assert int(state.updates) == 100 * CFG.num_minibatches * CFG.num_updates_per_batch
 
 
+@pytest.mark.slow
 def test_vmap_over_seeds_matches_separate_runs(setup):
     _, agent, step, init = setup
     keys = jax.random.split(jax.random.key(3), 4)
@@ -74,6 +76,7 @@ def test_vmap_over_seeds_matches_separate_runs(setup):
             np.testing.assert_allclose(a, b, rtol=1e-3, atol=2 * CFG.learning_rate)
 
 
+@pytest.mark.slow
 def test_reward_fn_relabels_rollouts():
     env = gj.make_env("pointmass")
     venv = TrainEnv(env, num_envs=4)
@@ -107,6 +110,7 @@ def test_bad_sizes_fail_at_make():
     ppo.make(ppo.PPOConfig(unroll_length=5, num_unrolls=1, num_minibatches=5, gae_per_minibatch=False), venv)
 
 
+@pytest.mark.slow
 def test_brax_orders_match_textbook_where_they_must():
     """With one minibatch and one epoch, GAE recomputed in the minibatch (Brax's order, the
     default) sees the value net GAE was computed with up front (the textbook order): the same
@@ -135,6 +139,7 @@ def test_brax_orders_match_textbook_where_they_must():
     assert max(jax.tree.leaves(moved)) > 1e-6  # SGD saw other statistics
 
 
+@pytest.mark.slow
 def test_tail_envs_report_their_rollout():
     """tail_envs=L: "tail/obs" holds the rollout of the last L envs in [unroll, time, env] order,
     so its first L rows are those envs' observations before the step; actions lie in [-1, 1]."""

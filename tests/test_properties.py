@@ -206,6 +206,7 @@ def test_locomotion_settings_shift_the_reward_and_mazes_do_not():
     assert config_from_dict(saved).reward_shift == "none"
 
 
+@pytest.mark.slow
 def test_gpu_preset_loads_for_every_setting_and_its_learner_samples_fit_the_ppo_batch():
     """configs/presets/gpu.toml (PPO on 4,096 envs, learner_source rollout): every setting and
     algorithm loads, and the start-only envs that carry the learner samples stay within
@@ -325,6 +326,7 @@ def episode_ends(env):
     return run
 
 
+@pytest.mark.slow
 @ENV_EXAMPLES
 @given(seed=st.integers(0, 2**31 - 1), t=st.lists(st.integers(0, 99), min_size=N_ROWS, max_size=N_ROWS))
 def test_reset_to_time_t_leaves_h_minus_t_steps(env, episode_ends, seed, t):
@@ -368,6 +370,7 @@ def reset_choices(env):
     return get, np.asarray(buf.qpos)
 
 
+@pytest.mark.slow
 @settings(FAST, max_examples=8, derandomize=True)
 @given(alpha=st.integers(0, 10).map(lambda i: i / 10), seed=st.integers(0, 2**31 - 1))  # <= 8 compiles
 def test_share_of_buffer_resets_is_alpha(env, reset_choices, alpha, seed):

@@ -332,6 +332,7 @@ sys.exit(2)
 """
 
 
+@pytest.mark.slow
 def test_truncated_checkpoint_prints_only_the_error_line(tmp_path):
     """orbax abandons the other reads of a restore when one fails and closes its event loop; each
     abandoned read then printed a 'RuntimeError: Event loop is closed' traceback (10 to 50 of them

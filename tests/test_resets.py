@@ -71,6 +71,7 @@ def test_buffer_resets_come_back_exactly(env, buffer):
     assert len({tuple(q) for q in qpos}) > 3  # rows are drawn, not one repeated
 
 
+@pytest.mark.slow
 @AUTO_RESETS
 def test_horizon_after_reset_to_t(env, sixteen, mode):
     """A reset to step t leaves H - t steps: the episode truncates exactly then, and restarts."""
@@ -91,6 +92,7 @@ def test_horizon_after_reset_to_t(env, sixteen, mode):
     assert step._cache_size() == 1
 
 
+@pytest.mark.slow
 def test_alpha_zero_resets_to_start_and_alpha_mixes(env, buffer, one_step_episodes):
     s0 = jax.jit(TrainEnv(env, 256, buffer, alpha=0.0).reset)(jax.random.key(0))
     assert np.all(np.asarray(s0.info["t"]) == 0)
@@ -99,6 +101,7 @@ def test_alpha_zero_resets_to_start_and_alpha_mixes(env, buffer, one_step_episod
     assert abs(in_buffer.mean() - 0.5) < 4 * np.sqrt(0.25 / 2000)
 
 
+@pytest.mark.slow
 @AUTO_RESETS
 def test_auto_resets_draw_afresh_from_the_mix(buffer, one_step_episodes, mode):
     """Episodes of one step: every step resets all 2,000 envs, each to a fresh draw (a buffer row
@@ -123,6 +126,7 @@ def test_auto_resets_draw_afresh_from_the_mix(buffer, one_step_episodes, mode):
     assert step._cache_size() == 1
 
 
+@pytest.mark.slow
 def test_pool_repeats_its_pending_state_until_refreshed(one_step_episodes):
     """pool_redraw "refresh": an env that ends twice before a refresh restarts from the same
     pending state (no conditional in step); `refresh` draws new ones for the envs that took theirs;
@@ -144,6 +148,7 @@ def test_pool_repeats_its_pending_state_until_refreshed(one_step_episodes):
     assert eager.refresh(second) is second  # a no-op: step draws them
 
 
+@pytest.mark.slow
 @AUTO_RESETS
 def test_transition_next_obs_is_pre_reset(sixteen, mode):
     venv, reset, step = sixteen(mode)
@@ -161,6 +166,7 @@ def test_transition_next_obs_is_pre_reset(sixteen, mode):
             assert not np.allclose(np.asarray(tr.next_obs)[done], np.asarray(s.obs)[done])
 
 
+@pytest.mark.slow
 def test_fixed_horizon_ignores_terminations():
     """terminations=False (the IRL learner's fixed horizon, Config.learner_terminations=false):
     an ant reset above its healthy height (in the air) runs on, undiscounted, until the time
@@ -214,6 +220,7 @@ def test_bad_wrapper_arguments(env, buffer):
         TrainEnv(env, 4, auto_reset="pool", pool_redraw="never")
 
 
+@pytest.mark.slow
 def test_bc_rollin_buffer_on_a_goal_free_env():
     """from_rollin (the ant/humanoid finite-data settings' resets) on ant, whose goal is empty:
     [N, 0] goals once made its reshape divide by zero, so `python -m guitar_jax.run --env ant` failed."""
@@ -237,6 +244,7 @@ def test_bc_rollin_buffer_on_a_goal_free_env():
         assert gap.min() < 1e-6 and int(buf.t[gap.argmin()]) == int(s.info["t"][b]), (b, gap.min())
 
 
+@pytest.mark.slow
 @AUTO_RESETS
 def test_start_only_envs_never_reset_from_the_buffer(env, buffer, sixteen, mode):
     """The last `start_only` envs reset to the start distribution, at reset and at auto-reset

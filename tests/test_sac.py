@@ -44,6 +44,7 @@ def setup():
     return env, agent, jax.jit(agent.step), jax.jit(agent.init)
 
 
+@pytest.mark.slow
 def test_sac_learns_pointmass_and_swaps_reward_params(setup):
     env, agent, step, init = setup
     evaluate = make_evaluator(env, agent.network)
@@ -70,6 +71,7 @@ def test_sac_learns_pointmass_and_swaps_reward_params(setup):
     assert TRACES["reward_fn"] == traces
 
 
+@pytest.mark.slow
 def test_vmap_over_seeds_matches_separate_runs(setup):
     _, agent, step, init = setup
     keys = jax.random.split(jax.random.key(3), 4)
@@ -124,6 +126,7 @@ def random_buffer(seed: int, obs_size: int, act_size: int, n: int = 512) -> repl
     return replay.insert(replay.init(n, obs_size, act_size), data)
 
 
+@pytest.mark.slow
 def test_actor_reads_the_critics_from_before_or_after_their_update():
     """actor_uses_updated_critic=False (Brax) steps the actor against the critics the step began
     with; True (SB3) against the critics after this step's update. So False, started from the
@@ -149,6 +152,7 @@ def test_actor_reads_the_critics_from_before_or_after_their_update():
         np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_scan_unroll_changes_speed_not_the_steps():
     """scan_unroll (gradient steps per scan iteration; None picks by obs size) gives the same
     learner after 5 steps (one remainder step at 2) as one step per iteration, and 0 is refused."""

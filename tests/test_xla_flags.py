@@ -35,12 +35,14 @@ def test_import_turns_ynnpack_dots_off_and_it_takes_effect():
     assert not r["ynn_dot"], "a compiled dot still went to YNNPACK"
 
 
+@pytest.mark.slow
 def test_opt_out_leaves_xla_flags_unset():
     # (On the 2-core Xeon the same dot then goes to YNNPACK; whether it does depends on the CPU.)
     r = probe({_xla_flags.OPT_OUT: "1"})
     assert not r["applied"] and r["xla_flags"] is None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("user_flags", ["--xla_cpu_experimental_ynn_fusion_type=dot",
                                         "--xla_cpu_multi_thread_eigen=false --xla_cpu_experimental_ynn_fusion_type=dot"])
 def test_a_users_own_ynn_setting_is_kept(user_flags):
@@ -48,11 +50,13 @@ def test_a_users_own_ynn_setting_is_kept(user_flags):
     assert not r["applied"] and r["xla_flags"] == user_flags
 
 
+@pytest.mark.slow
 def test_other_user_flags_are_kept_beside_it():
     r = probe({"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false"})
     assert r["applied"] and r["xla_flags"] == f"--xla_cpu_multi_thread_eigen=false {_xla_flags.FLAG}"
 
 
+@pytest.mark.slow
 def test_not_applied_after_jax_started_its_backends():
     r = probe({}, before="import jax; jax.numpy.zeros(1).block_until_ready()")
     assert not r["applied"] and r["xla_flags"] is None
