@@ -218,6 +218,7 @@ def test_paper_preset_is_the_papers_protocol_on_every_locomotion_setting(env):
         assert cfg.sac.grad_steps == cfg.sac.train_freq * cfg.num_envs, (env, algo)
 
 
+@pytest.mark.slow
 def test_gpu_preset_loads_for_every_setting_and_its_learner_samples_fit_the_ppo_batch():
     """configs/presets/gpu.toml (PPO on 4,096 envs, learner_source rollout): every setting and
     algorithm loads, and the start-only envs that carry the learner samples stay within
@@ -337,6 +338,7 @@ def episode_ends(env):
     return run
 
 
+@pytest.mark.slow
 @ENV_EXAMPLES
 @given(seed=st.integers(0, 2**31 - 1), t=st.lists(st.integers(0, 99), min_size=N_ROWS, max_size=N_ROWS))
 def test_reset_to_time_t_leaves_h_minus_t_steps(env, episode_ends, seed, t):
@@ -380,6 +382,7 @@ def reset_choices(env):
     return get, np.asarray(buf.qpos)
 
 
+@pytest.mark.slow
 @settings(FAST, max_examples=8, derandomize=True)
 @given(alpha=st.integers(0, 10).map(lambda i: i / 10), seed=st.integers(0, 2**31 - 1))  # <= 8 compiles
 def test_share_of_buffer_resets_is_alpha(env, reset_choices, alpha, seed):
