@@ -129,7 +129,7 @@ def train_ours(agent, env, total_steps, steps_per_call, budget, seed, episode_le
 
 
 def ours_ppo(env, b: Budget, seed, **overrides):
-    """overrides: further PPOConfig fields (benchmarks/ppo_variants.py's switches)."""
+    """overrides: further PPOConfig fields."""
     from guitar_jax.agents import ppo
     from guitar_jax.envs.wrapper import TrainEnv
 
