@@ -125,7 +125,7 @@ def test_errors_of_section_values_name_the_section(cli):
     name; the message names the key as it was given."""
     for key, value, expect in (("disc.batch_size", "0", "error: --set: disc.batch_size must be a positive int, got 0"),
                                ("disc.gp_coef", "-1", "disc.gp_coef must be >= 0, got -1.0"),
-                               ("disc.optimizer", "adam", "disc.optimizer must be one of"),
+                               ("disc.lr_final_fraction", "2", "disc.lr_final_fraction must be in [0, 1], got 2.0"),
                                ("disc.batch_size", "abc", "disc.batch_size must be an integer, got 'abc'"),
                                ("bc.steps", "-1", "error: --set: bc.steps must be a positive int, got -1"),
                                ("bc.action_eps", "2", "bc.action_eps must be in (0, 1), got 2.0"),
