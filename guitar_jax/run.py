@@ -32,6 +32,7 @@ from guitar_jax.experiment import bc_policy, reference_returns, setup
 from guitar_jax.irl.loop import auto_reset_mode
 from guitar_jax.paths import cache_dir
 from guitar_jax.plots import learning_curve
+from guitar_jax.run_log import LOGGERS, RunLog
 
 log = logging.getLogger("guitar_jax.run")  # not __name__: that is "__main__" under python -m
 
@@ -75,7 +76,7 @@ def _summarise(metrics: dict) -> dict:
     return {k: nanmean(np.asarray(v, np.float64)) for k, v in metrics.items()}
 
 
-def run_bc(cfg: Config, exp, run_dir: Path, key) -> dict:
+def run_bc(cfg: Config, exp, run_log: RunLog, key) -> dict:
     """BC(pi_E) / BC(pi_E + pi_B): train on the data and evaluate; no interaction."""
     datasets = [exp.expert] + ([exp.offline] if cfg.algo == "bc_mix" else [])
     returns = []
@@ -84,13 +85,22 @@ def run_bc(cfg: Config, exp, run_dir: Path, key) -> dict:
         network, params = bc_policy(cfg, datasets, k)
         returns.append(float(make_evaluator(exp.env, network, cfg.eval_episodes)(params, k)["eval/return"]))
     row = {"train/env_steps": 0, "eval/return": float(np.mean(returns)), "eval/returns": returns}
-    with open(run_dir / "metrics.jsonl", "a") as f:
-        f.write(json.dumps(row) + "\n")
+    run_log.write(row)
     return row
 
 
 class NonFiniteError(FloatingPointError):
     """A loss or parameter became NaN/inf; the run stops and keeps its last good checkpoint."""
+
+
+def check_references(references: dict, cfg: Config) -> None:
+    """Stops a run whose reference returns are NaN/inf: its targets and curves would be meaningless."""
+    bad = [name for name, value in references.items() if value is not None and not np.isfinite(value)]
+    if bad:
+        raise NonFiniteError(
+            f"reference returns are not finite for {', '.join(bad)} on {cfg.env} ({references}); the physics or a "
+            f"policy diverged while evaluating them. Nothing was trained; rerun with another --set seed=... or "
+            f"--set reference_episodes=..., and report it if it repeats")
 
 
 # Metrics that are NaN by design when no episode ended within a chunk.
@@ -170,7 +180,8 @@ def _program(cfg: Config):
     return exp, algo, init, chunk, evaluator, per_eval
 
 
-def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progress: bool = True) -> dict:
+def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progress: bool = True,
+          logger: str = "jsonl") -> dict:
     """Runs (or resumes) the IRL loop of cfg in run_dir; returns the summary.
 
     time_budget: seconds of wall-clock for this call. After each evaluation, if running the next
@@ -178,6 +189,7 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
     (summary: finished false, stopped_by "time_budget"); `--resume` continues it bit for bit, and
     its wall-clock figures (metrics' time/wall_s, the summary's wall_clock_s and references_s) go on
     counting from the earlier calls' (setup of each call included).
+    logger: "jsonl" (metrics.jsonl only) or "tensorboard" (also TensorBoard events, run_log.py).
     """
 
     t_start = time.time()
@@ -193,13 +205,15 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
         references = json.loads(ref_path.read_text())
     else:
         references = reference_returns(exp, k_ref, with_bc=cfg.algo not in ("bc", "bc_mix"))
+        check_references(references, cfg)
         ref_path.write_text(json.dumps(references, indent=2))
     references_s = time.time() - t_ref
     wall_before = 0.0  # a resumed run's wall-clock up to its last saved evaluation
 
     stopped_by = "steps"
+    run_log = RunLog(run_dir, logger)
     if cfg.algo in ("bc", "bc_mix"):
-        last = run_bc(cfg, exp, run_dir, k_init)
+        last = run_bc(cfg, exp, run_log, k_init)
         evals, total_steps, n_evals = [last], 0, 1
     else:
         n_evals = max(1, math.ceil(algo.iterations / per_eval))
@@ -243,8 +257,7 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
                         "time/chunk_s": elapsed, "time/wall_s": wall_before + time.time() - t_start,
                         "time/env_steps_per_s": per_eval * algo.env_steps_per_iteration * cfg.seeds / elapsed})
             evals.append(row)
-            with open(run_dir / "metrics.jsonl", "a") as f:
-                f.write(json.dumps(row) + "\n")
+            run_log.write(row)
             out_of_time = (time_budget is not None and i + 1 < n_evals
                            and time.time() - t_start + elapsed > time_budget)
             if (i + 1) % cfg.checkpoint_every == 0 or i + 1 == n_evals or out_of_time:
@@ -257,6 +270,7 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
                 break
         bar.close()
         last = evals[-1] if evals else {}
+    run_log.close()
 
     finished = cfg.algo in ("bc", "bc_mix") or len(evals) * 1 >= n_evals
     learning_curve(run_dir, references, f"{cfg.algo} on {cfg.env} ({cfg.preset} preset)")
@@ -291,6 +305,10 @@ def parse_args(argv):
     p.add_argument("--resume", type=Path, metavar="RUN_DIR", help="continue a stopped run from its last checkpoint")
     p.add_argument("--out", type=Path, default=Path("runs"), help="parent folder of run folders (default runs/)")
     p.add_argument("--list-keys", action="store_true", help="print every --set key with its help line and exit")
+    p.add_argument("--print-config", action="store_true", help="print the resolved config as JSON and exit")
+    p.add_argument("--logger", choices=LOGGERS, default="jsonl",
+                   help="metrics sink: jsonl (metrics.jsonl, the default) or tensorboard (also TensorBoard events "
+                        "in RUN_DIR/tensorboard)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (logs only)")
     p.add_argument("--time-budget", type=float, metavar="SECONDS",
                    help="wall-clock limit: after an evaluation, stop with a checkpoint if the next period "
@@ -374,6 +392,9 @@ def main(argv=None) -> int:
         if args.time_budget is not None and not args.time_budget > 0:
             raise ConfigError(f"--time-budget must be a positive number of seconds, got {args.time_budget}")
         cfg, run_dir = resolve(args)
+        if args.print_config:
+            print(cfg.to_json())
+            return 0
         if run_dir is None:
             run_dir = made = new_run_dir(args.out, cfg)
             (run_dir / "config.json").write_text(cfg.to_json())
@@ -382,7 +403,8 @@ def main(argv=None) -> int:
             (run_dir / "metrics.jsonl").unlink()
         _enable_compile_cache()
         print(f"run folder: {run_dir}", flush=True)
-        summary = train(cfg, run_dir, time_budget=args.time_budget, progress=not args.no_progress)
+        summary = train(cfg, run_dir, time_budget=args.time_budget, progress=not args.no_progress,
+                        logger=args.logger)
     except (ConfigError, OSError, ValueError, NonFiniteError, checkpoint.CheckpointError) as err:
         message = str(err)
         if isinstance(err, OSError) and not isinstance(err, FileNotFoundError):

@@ -15,7 +15,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "guitar_jax"
 # Module prefixes by level, lowest first; a module takes the level of its longest matching prefix.
 LEVELS = [
     ("leaf", ["guitar_jax.config", "guitar_jax.paths", "guitar_jax.types", "guitar_jax.version", "guitar_jax.nets",
-              "guitar_jax.optim", "guitar_jax.policy", "guitar_jax.checkpoint", "guitar_jax.plots",
+              "guitar_jax.optim", "guitar_jax.policy", "guitar_jax.checkpoint", "guitar_jax.plots", "guitar_jax.run_log",
               "guitar_jax.brax_compat", "guitar_jax._quiet_import", "guitar_jax._xla_flags",
               "guitar_jax.experts.recipes"]),
     ("envs", ["guitar_jax.envs"]),

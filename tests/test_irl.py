@@ -15,6 +15,8 @@ from guitar_jax.config import ConfigError, load_config
 from guitar_jax.evaluate import make_evaluator
 from guitar_jax.irl.loop import auto_reset_mode
 
+from cli_helpers import read_scalars
+
 # A small IRL problem: PPO on 64 pointmass envs, a discriminator update every 10k env steps.
 SMALL = {"num_envs": 64, "disc_every": 10_240, "eval_every": 20_480, "eval_episodes": 16,
          "disc.batch_size": 512, "bc.steps": 2_000}
@@ -161,10 +163,14 @@ def test_paper_preset_sac_runs_through_its_warm_up(tmp_path, pointmass_data):
     cfg = load_config("guitar", "pointmass", "paper", small)
     assert cfg.solver == "sac" and cfg.sac.gsde
     (tmp_path / "config.json").write_text(cfg.to_json())
-    summary = run_lib.train(cfg, tmp_path, progress=False)
+    summary = run_lib.train(cfg, tmp_path, progress=False, logger="tensorboard")
     assert summary["finished"]
     rows = _metrics(tmp_path)
     assert len(rows) == 3
+    # --logger tensorboard: the events hold each evaluation's return at its env step.
+    scalars = read_scalars(tmp_path / "tensorboard")
+    for row in rows:
+        assert scalars[("eval/return", row["train/env_steps"])] == pytest.approx(row["eval/return"], rel=1e-6)
     assert not np.isfinite(rows[0]["train/critic_loss"])  # the first evaluation comes before learning_starts
     assert all(np.isfinite(r["train/critic_loss"]) and r["train/grad_steps"] > 0 for r in rows[1:])
 
