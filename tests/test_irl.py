@@ -176,6 +176,25 @@ def test_paper_preset_sac_runs_through_its_warm_up(tmp_path, pointmass_data):
 
 
 @pytest.mark.slow
+def test_td3bc_solver_runs_the_irl_loop(pointmass_data):
+    """solver=td3bc (the paper's maze optimiser) in the IRL loop: two outer iterations on reward -f
+    take TD3+BC gradient steps (after learning_starts) and stay finite; vmapped over two seeds."""
+    expert, offline = pointmass_data
+    env = gj.make_env("pointmass")
+    cfg = small_config(solver="td3bc", num_envs=16, disc_every=1_024, steps=2_048, **{
+        "td3bc.train_freq": 4, "td3bc.grad_steps": 16, "td3bc.learning_starts": 512, "td3bc.batch_size": 64,
+        "td3bc.hidden": [32, 32], "td3bc.buffer_size": 4_096, "disc.batch_size": 256})
+    algo = gj.irl.make(cfg, env, expert, gj.resets.from_dataset(offline, env))
+    assert algo.env_steps_per_iteration == 1_024 and algo.iterations == 2
+    two = lambda s: jax.lax.scan(lambda c, _: algo.step(c), s, None, length=2)
+    states, metrics = jax.jit(jax.vmap(two))(jax.vmap(algo.init)(jax.random.split(jax.random.key(0), 2)))
+    assert np.all(np.asarray(states.env_steps) == 2_048)
+    assert np.all(np.asarray(metrics["train/grad_steps"])[:, -1] > 0)
+    assert np.all(np.isfinite(np.asarray(metrics["train/critic_loss"])[:, -1]))
+    assert np.all(np.isfinite(np.asarray(metrics["disc/loss"])))
+
+
+@pytest.mark.slow
 def test_ppo_learner_samples_can_ride_in_the_rollout(pointmass_data):
     """learner_source="rollout": the discriminator's learner samples are the PPO batch's last L
     envs (start resets only): L = ceil(4 episodes x H=100 / samples per env per iteration), at most

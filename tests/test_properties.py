@@ -218,6 +218,20 @@ def test_paper_preset_is_the_papers_protocol_on_every_locomotion_setting(env):
         assert cfg.sac.grad_steps == cfg.sac.train_freq * cfg.num_envs, (env, algo)
 
 
+@pytest.mark.parametrize("env", ["antmaze_block", "antmaze_time"])
+def test_paper_preset_solves_the_mazes_with_td3bc(env):
+    """The paper's maze optimiser is TD3+BC with its defaults (appendix E), at the UTD 1 of the
+    MuJoCo SAC; r = -f; evaluations of 25 episodes every 25k steps."""
+    for algo in ("guitar", "mm", "filter"):
+        cfg = load_config(algo, env, "paper")
+        assert cfg.solver == "td3bc" and cfg.reward_shift == "none", (env, algo)
+        t = cfg.td3bc
+        assert (t.actor_lr, t.critic_lr, t.batch_size, t.gamma, t.tau) == (3e-4, 3e-4, 256, 0.99, 0.005)
+        assert (t.policy_noise, t.noise_clip, t.policy_delay, t.alpha) == (0.2, 0.5, 2, 2.5)
+        assert t.grad_steps == t.train_freq * cfg.num_envs
+        assert (cfg.eval_every, cfg.eval_episodes, cfg.alpha) == (25_000, 25, 0.0 if algo == "mm" else 1.0)
+
+
 @pytest.mark.slow
 def test_gpu_preset_loads_for_every_setting_and_its_learner_samples_fit_the_ppo_batch():
     """configs/presets/gpu.toml (PPO on 4,096 envs, learner_source rollout): every setting and

@@ -239,7 +239,7 @@ def test_bad_config_and_input_fail_clearly(setup):
         (dict(batch_size=0), "batch_size must be a positive int"),
     ]:
         with pytest.raises(ValueError, match=message):
-            td3bc.TD3BCConfig(**kwargs)
+            td3bc.TD3BCConfig(**kwargs).validate()
     venv = TrainEnv(gj.make_env("pointmass"), num_envs=4)
     with pytest.raises(ValueError, match=r"shape \[N\] = \(256,\).*got \(256, 1\)"):
         td3bc.make(td3bc.TD3BCConfig(), venv, lambda p, obs, a, nobs: jnp.zeros((obs.shape[0], 1)), {})

@@ -62,72 +62,9 @@ from guitar_jax.agents.critic import QEnsemble, split_input_pays
 from guitar_jax.agents.losses import polyak, soft_q_target
 from guitar_jax.policy import DeterministicPolicyNetwork, PolicyParams
 from guitar_jax.agents.sac import RewardFn, check_reward_fn, episode_metrics
+from guitar_jax.config import TD3BCConfig
 from guitar_jax.optim import make_optimizer
 from guitar_jax.types import Transition
-
-
-@dataclasses.dataclass(frozen=True)
-class TD3BCConfig:
-    """TD3+BC hyperparameters; defaults are the public TD3+BC code's (module docstring)."""
-
-    buffer_size: int = 1_000_000  # replay capacity in transitions (per seed)
-    batch_size: int = 256  # minibatch size of one gradient step
-    gamma: float = 0.99  # discount factor
-    tau: float = 0.005  # Polyak coefficient of the target actor and critics, at every actor step
-    train_freq: int = 64  # batched env steps per `step` (each steps all B envs), as SACConfig
-    grad_steps: int = 64  # critic gradient steps per `step`; a multiple of policy_delay
-    actor_lr: float = 3e-4  # learning rate of the actor (constant)
-    critic_lr: float = 3e-4  # learning rate of the critics (constant)
-    optimistic: bool = False  # optimistic Adam (the public IRL code) instead of Adam (TD3+BC)
-    hidden: tuple[int, ...] = (256, 256)  # hidden widths of the actor and each critic
-    policy_noise: float = 0.2  # std of the target-policy smoothing noise
-    noise_clip: float = 0.5  # the smoothing noise is clipped to [-noise_clip, noise_clip]
-    policy_delay: int = 2  # critic steps per actor step and target update
-    alpha: float | None = 2.5  # lambda = alpha / mean|Q|; 0: no Q term (BC); None: lambda = 1 (TD3)
-    bc_weight: float = 1.0  # weight of mean (pi(s) - a)^2 in the actor loss; 0: no BC term
-    exploration_noise: float = 0.1  # std of the Gaussian noise on the collector's actions
-    learning_starts: int = 25_000  # env transitions of uniform random actions before any update (TD3)
-    reward_scale: float = 1.0  # multiplies every (relabelled) reward
-    normalize_observations: bool = True  # running mean/std of trained-on states, in PolicyParams.normalizer
-
-    def __post_init__(self):
-        try:
-            hidden = tuple(int(h) for h in self.hidden)
-        except (TypeError, ValueError):
-            raise ValueError(f"TD3BCConfig.hidden must be a sequence of positive ints, got {self.hidden!r}") from None
-        object.__setattr__(self, "hidden", hidden)
-        self.validate()
-
-    def validate(self) -> None:
-        for name in ("buffer_size", "batch_size", "train_freq", "grad_steps", "policy_delay"):
-            value = getattr(self, name)
-            if not (isinstance(value, int) and value > 0):
-                raise ValueError(f"TD3BCConfig.{name} must be a positive int, got {value!r}")
-        if not self.hidden or any(h <= 0 for h in self.hidden):
-            raise ValueError(f"TD3BCConfig.hidden must hold at least one positive width, got {self.hidden}")
-        if self.grad_steps % self.policy_delay:
-            raise ValueError(
-                f"TD3BCConfig.grad_steps={self.grad_steps} must be a multiple of policy_delay={self.policy_delay} "
-                "(every call then ends on an actor step); round grad_steps to a multiple")
-        if not 0.0 < self.gamma <= 1.0:
-            raise ValueError(f"TD3BCConfig.gamma must be in (0, 1], got {self.gamma}")
-        if not 0.0 < self.tau <= 1.0:
-            raise ValueError(f"TD3BCConfig.tau must be in (0, 1], got {self.tau}")
-        for name in ("actor_lr", "critic_lr"):
-            value = getattr(self, name)
-            if not (value > 0 and math.isfinite(value)):
-                raise ValueError(f"TD3BCConfig.{name} must be > 0 and finite, got {value}")
-        for name in ("policy_noise", "noise_clip", "exploration_noise", "bc_weight"):
-            value = getattr(self, name)
-            if not (value >= 0 and math.isfinite(value)):
-                raise ValueError(f"TD3BCConfig.{name} must be >= 0 and finite, got {value}")
-        if self.alpha is not None and not (self.alpha >= 0 and math.isfinite(self.alpha)):
-            raise ValueError(f"TD3BCConfig.alpha must be >= 0 and finite, or None for TD3's lambda = 1, got {self.alpha}")
-        if self.alpha == 0 and self.bc_weight == 0:
-            raise ValueError("TD3BCConfig.alpha=0 and bc_weight=0 leave the actor no loss; "
-                             "set alpha (Q term) or bc_weight (BC term) above 0")
-        if self.learning_starts < 0:
-            raise ValueError(f"TD3BCConfig.learning_starts must be >= 0, got {self.learning_starts}")
 
 
 # ---------------------------------------------------------------------------------------------

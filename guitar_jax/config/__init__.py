@@ -6,8 +6,8 @@ Standard library only (and `guitar_jax.paths`): every layer of the package may i
 from guitar_jax.config.load import (apply_overrides, check_env, config_from_dict, diff, irl_settings, key_help,
                                     load_config, parse_sets, presets, valid_keys)
 from guitar_jax.config.schema import (ALGOS, AUTO_RESETS, RESETS, BCConfig, Config, ConfigError, DiscriminatorConfig,
-                                      PPOConfig, SACConfig)
+                                      PPOConfig, SACConfig, SOLVERS, TD3BCConfig)
 
 __all__ = ["ALGOS", "AUTO_RESETS", "BCConfig", "Config", "ConfigError", "DiscriminatorConfig", "PPOConfig", "RESETS",
-           "SACConfig", "apply_overrides", "check_env", "config_from_dict", "diff", "irl_settings", "key_help",
+           "SACConfig", "SOLVERS", "TD3BCConfig", "apply_overrides", "check_env", "config_from_dict", "diff", "irl_settings", "key_help",
            "load_config", "parse_sets", "presets", "valid_keys"]

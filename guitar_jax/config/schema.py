@@ -13,6 +13,7 @@ import operator
 ALGOS = ("guitar", "filter", "mm", "bc", "bc_mix")
 RESETS = ("start", "expert", "offline", "mix")
 AUTO_RESETS = ("auto", "chunks", "pool")
+SOLVERS = ("sac", "ppo", "td3bc")
 FEATURE_VIEWS = ("full", "state")
 ACTIVATIONS = ("relu", "swish", "tanh")
 LR_SCHEDULES = ("linear", "constant")
@@ -86,6 +87,70 @@ class SACConfig:
             raise ValueError(f"SACConfig.learning_starts must be >= 0, got {self.learning_starts}")
         if self.init_alpha <= 0:
             raise ValueError(f"SACConfig.init_alpha must be > 0, got {self.init_alpha}")
+
+
+@dataclasses.dataclass(frozen=True)
+class TD3BCConfig:
+    """TD3+BC hyperparameters; defaults are the public TD3+BC code's (module docstring)."""
+
+    buffer_size: int = field(1_000_000, "replay capacity in transitions (per seed)")
+    batch_size: int = field(256, "minibatch size of one gradient step")
+    gamma: float = field(0.99, "discount factor")
+    tau: float = field(0.005, "Polyak coefficient of the target actor and critics, at every actor step")
+    train_freq: int = field(64, "batched env steps per `step` (each steps all B envs), as SACConfig")
+    grad_steps: int = field(64, "critic gradient steps per `step`; a multiple of policy_delay")
+    actor_lr: float = field(3e-4, "learning rate of the actor (constant)")
+    critic_lr: float = field(3e-4, "learning rate of the critics (constant)")
+    optimistic: bool = field(False, "optimistic Adam (the public IRL code) instead of Adam (TD3+BC)")
+    hidden: tuple[int, ...] = field((256, 256), "hidden widths of the actor and each critic")
+    policy_noise: float = field(0.2, "std of the target-policy smoothing noise")
+    noise_clip: float = field(0.5, "the smoothing noise is clipped to [-noise_clip, noise_clip]")
+    policy_delay: int = field(2, "critic steps per actor step and target update")
+    alpha: float | None = field(2.5, "lambda = alpha / mean|Q|; 0: no Q term (BC); None: lambda = 1 (TD3)")
+    bc_weight: float = field(1.0, "weight of mean (pi(s) - a)^2 in the actor loss; 0: no BC term")
+    exploration_noise: float = field(0.1, "std of the Gaussian noise on the collector's actions")
+    learning_starts: int = field(25_000, "env transitions of uniform random actions before any update (TD3)")
+    reward_scale: float = field(1.0, "multiplies every (relabelled) reward")
+    normalize_observations: bool = field(True, "running mean/std of trained-on states, in PolicyParams.normalizer")
+
+    def __post_init__(self):
+        try:
+            hidden = tuple(int(h) for h in self.hidden)
+        except (TypeError, ValueError):
+            raise ValueError(f"TD3BCConfig.hidden must be a sequence of positive ints, got {self.hidden!r}") from None
+        object.__setattr__(self, "hidden", hidden)
+
+    def validate(self) -> None:
+        for name in ("buffer_size", "batch_size", "train_freq", "grad_steps", "policy_delay"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value > 0):
+                raise ValueError(f"TD3BCConfig.{name} must be a positive int, got {value!r}")
+        if not self.hidden or any(h <= 0 for h in self.hidden):
+            raise ValueError(f"TD3BCConfig.hidden must hold at least one positive width, got {self.hidden}")
+        if self.grad_steps % self.policy_delay:
+            raise ValueError(
+                f"TD3BCConfig.grad_steps={self.grad_steps} must be a multiple of policy_delay={self.policy_delay} "
+                "(every call then ends on an actor step); round grad_steps to a multiple")
+        if not 0.0 < self.gamma <= 1.0:
+            raise ValueError(f"TD3BCConfig.gamma must be in (0, 1], got {self.gamma}")
+        if not 0.0 < self.tau <= 1.0:
+            raise ValueError(f"TD3BCConfig.tau must be in (0, 1], got {self.tau}")
+        for name in ("actor_lr", "critic_lr"):
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"TD3BCConfig.{name} must be > 0 and finite, got {value}")
+        for name in ("policy_noise", "noise_clip", "exploration_noise", "bc_weight"):
+            value = getattr(self, name)
+            if not (value >= 0 and math.isfinite(value)):
+                raise ValueError(f"TD3BCConfig.{name} must be >= 0 and finite, got {value}")
+        if self.alpha is not None and not (self.alpha >= 0 and math.isfinite(self.alpha)):
+            raise ValueError(f"TD3BCConfig.alpha must be >= 0 and finite, or None for TD3's lambda = 1, got {self.alpha}")
+        if self.alpha == 0 and self.bc_weight == 0:
+            raise ValueError("TD3BCConfig.alpha=0 and bc_weight=0 leave the actor no loss; "
+                             "set alpha (Q term) or bc_weight (BC term) above 0")
+        if self.learning_starts < 0:
+            raise ValueError(f"TD3BCConfig.learning_starts must be >= 0, got {self.learning_starts}")
+
 
 
 @dataclasses.dataclass(frozen=True)
@@ -213,7 +278,7 @@ class Config:
     env: str = field("humanoid_long_thigh", "learner env (a registered variant)")
     algo: str = field("guitar", "guitar | filter | mm | bc | bc_mix")
     preset: str = field("cpu", "cpu | gpu | paper")
-    solver: str = field("sac", "policy solver of the IRL loop: sac | ppo")
+    solver: str = field("sac", "policy solver of the IRL loop: sac | ppo | td3bc")
     seed: int = field(0, "first seed; seeds run vmapped in one process")
     seeds: int = field(1, "number of seeds")
     total_env_steps: int = field(1_000_000, "actor env steps of the solver, per seed")
@@ -240,12 +305,13 @@ class Config:
     disc: DiscriminatorConfig = field(DiscriminatorConfig(), "the discriminator")
     sac: SACConfig = field(SACConfig(), "the SAC solver")
     ppo: PPOConfig = field(PPOConfig(), "the PPO solver")
+    td3bc: TD3BCConfig = field(TD3BCConfig(), "the TD3+BC solver (the paper's maze optimiser)")
     bc: BCConfig = field(BCConfig(), "behaviour cloning (baselines and BC roll-ins)")
 
     def validate(self) -> "Config":
         """Self, with every value checked (the env name is checked where the config is loaded)."""
         one_of("algo", self.algo, ALGOS)
-        one_of("solver", self.solver, ("sac", "ppo"))
+        one_of("solver", self.solver, SOLVERS)
         one_of("reset", self.reset, RESETS)
         one_of("reset_mode", self.reset_mode, ("state", "bc_rollin"))
         one_of("auto_reset", self.auto_reset, AUTO_RESETS)
@@ -264,7 +330,7 @@ class Config:
         if self.reset in ("offline", "mix") or self.algo == "bc_mix":
             if not self.offline_data:
                 raise ConfigError(f"reset '{self.reset}' / algo '{self.algo}' needs offline_data; set --set offline_data=...")
-        for name in ("sac", "ppo"):
+        for name in SOLVERS:
             section = getattr(self, name)
             try:
                 section.validate()

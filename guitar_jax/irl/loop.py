@@ -7,7 +7,7 @@
     states, metrics = jax.jit(jax.vmap(algo.step))(states)
 
 One outer iteration (`step`):
-  1. `solver_calls` calls of the solver's step (SAC or PPO, `cfg.solver`), `cfg.disc_every` env
+  1. `solver_calls` calls of the solver's step (SAC, PPO or TD3+BC, `cfg.solver`), `cfg.disc_every` env
      steps in all, on reward r = -f(s, a) (c - f with Config.reward_shift="learner_max", c fixed
      at the last update) with resets drawn from `resets` with probability alpha;
   2. `cfg.learner_trajectories` learner episodes from the start distribution (the solver's
@@ -30,7 +30,7 @@ import flax.struct
 import jax
 import jax.numpy as jnp
 
-from guitar_jax.agents import ppo, sac
+from guitar_jax.agents import ppo, sac, td3bc
 from guitar_jax.policy import PolicyNetwork, PolicyParams, SDEPolicyNetwork
 from guitar_jax.envs.wrapper import TrainEnv, backend_auto_reset
 from guitar_jax.irl import discriminator as disc_lib
@@ -77,8 +77,8 @@ def _expert_batch(expert) -> disc_lib.Batch:
 
 def solver_steps_per_call(cfg, num_envs: int) -> int:
     """Env transitions one call of the solver's step collects."""
-    if cfg.solver == "sac":
-        return cfg.sac.train_freq * num_envs
+    if cfg.solver in ("sac", "td3bc"):
+        return getattr(cfg, cfg.solver).train_freq * num_envs
     return cfg.ppo.unroll_length * cfg.ppo.num_unrolls * num_envs
 
 
@@ -148,6 +148,8 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     placeholder = reward_params(placeholder, jnp.zeros((), jnp.float32))
     if cfg.solver == "sac":
         agent = sac.make(dataclasses.replace(cfg.sac, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder)
+    elif cfg.solver == "td3bc":  # constant learning rates: no schedule horizon to pass
+        agent = td3bc.make(cfg.td3bc, venv, reward_fn, placeholder)
     else:
         agent = ppo.make(dataclasses.replace(cfg.ppo, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder,
                          tail_envs=tail)
