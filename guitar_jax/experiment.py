@@ -11,8 +11,8 @@ import numpy as np
 from guitar_jax import resets as resets_lib
 from guitar_jax.agents import bc
 from guitar_jax.config import Config, ConfigError
-from guitar_jax.data import get_dataset, load_named_policy
-from guitar_jax.data.settings import get_setting
+from guitar_jax.data import load_named_policy
+from guitar_jax.data.settings import get_datasets
 from guitar_jax.envs import make_env
 from guitar_jax.evaluate import make_joint_evaluator
 
@@ -34,12 +34,9 @@ class Experiment:
 def load_data(cfg: Config):
     needs_offline = cfg.reset in ("offline", "mix") or cfg.algo == "bc_mix"
     names = [cfg.expert_data] + ([cfg.offline_data] if needs_offline else [])
-    # Each setting's policy first: one not shipped fails here, not after minutes of collecting the other set.
-    for name in names:
-        load_named_policy(get_setting(name).policy)
-    expert = get_dataset(cfg.expert_data)
-    offline = get_dataset(cfg.offline_data) if needs_offline else None
-    return expert, offline
+    # One call for both: every setting's policy is loaded (once) before either set is collected.
+    datasets = get_datasets(names)
+    return datasets[0], (datasets[1] if needs_offline else None)
 
 
 def _same_model(ds, env) -> bool:

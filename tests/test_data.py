@@ -363,9 +363,20 @@ def test_policy_names_and_settings(pm, tmp_path, monkeypatch):
     def no_collect(*a, **k):
         raise AssertionError("collected again instead of loading the cache")
 
-    monkeypatch.setattr(settings, "collect", no_collect)
+    monkeypatch.setattr(collect_mod, "collect", no_collect)
     second = settings.get_dataset("tiny_offline", cache_root=tmp_path)
     assert_same(first, second)
+
+
+def test_cache_keys_are_those_of_datasets_cached_before():
+    """A setting's cache file name depends only on its content: files cached by earlier versions are found.
+    The digests were computed with the code of 1cca99b for a fixed fingerprint and policy hash."""
+    from guitar_jax.data import collection, settings
+
+    fingerprint, sha = "0123456789abcdef", "f" * 64
+    for name, digest in (("pointmass_expert", "c985bbcecc6ea5bf"), ("antmaze_time_offline", "9d69928416dcca19")):
+        path = collection.cache_path(settings.SETTINGS[name], fingerprint, sha, Path("/r"))
+        assert path == Path(f"/r/datasets/{name}-{digest}.npz")
 
 
 @pytest.mark.slow

@@ -88,14 +88,14 @@ def test_a_setting_whose_policy_is_missing_is_refused_before_any_collection(cli,
     # 100,000 transitions are collected, not minutes later.
     import shutil
 
-    from guitar_jax.data import collection, settings
+    from guitar_jax.data import collection
 
     params = tmp_path / "params"
     params.mkdir()
     for suffix in (".msgpack", ".json"):
         shutil.copy(collection.EXPERTS_DIR / f"antmaze_block_expert{suffix}", params)
     monkeypatch.setattr(collection, "EXPERTS_DIR", params)
-    monkeypatch.setattr(settings, "collect", lambda *a, **k: pytest.fail("collected data before the check"))
+    monkeypatch.setattr(collection, "collect", lambda *a, **k: pytest.fail("collected data before the check"))
     err = refused(cli, "--env", "antmaze_block", expect="policy 'antmaze_block' not found")
     assert "Shipped experts: antmaze_block_expert" in err
     assert "python -m guitar_jax.experts.train antmaze_block`" in err
@@ -193,13 +193,13 @@ def test_set_without_equals_sign_is_refused(cli):
 @pytest.fixture
 def data_cache(tmp_path, monkeypatch):
     """(the pointmass expert dataset, the file where run.main looks for it in a private cache)."""
-    from guitar_jax.data import get_dataset, load_named_policy, settings
+    from guitar_jax.data import collection, get_dataset, load_named_policy, settings
 
     good = get_dataset("pointmass_expert")  # from the real cache, before switching to the private one
     root = tmp_path / "cache"
     monkeypatch.setenv("GUITAR_JAX_CACHE", str(root))
-    path = settings.cache_path(settings.SETTINGS["pointmass_expert"], gj.make_env("pointmass").fingerprint,
-                               load_named_policy("pointmass").sha256, root)
+    path = collection.cache_path(settings.SETTINGS["pointmass_expert"], gj.make_env("pointmass").fingerprint,
+                                 load_named_policy("pointmass").sha256, root)
     path.parent.mkdir(parents=True)
     return good, path
 

@@ -4,11 +4,14 @@
     ds = get_dataset("ant_long_legs_offline")     # generated once from the shipped policy, cached
     ds.check_env(env)                             # refuses data of another model
     qpos, qvel, t = ds.states()[:3]               # for a ResetBuffer
+
+A setting's data flows one way: settings (a name -> its recipe) -> collection (the cache, or acting
+in the env) -> format (the Dataset: held, saved, loaded, validated).
 """
 
 from guitar_jax.data.collection import collect, load_named_policy, shipped_policies
 from guitar_jax.data.format import Dataset, DatasetError, DatasetMeta, EnvMismatchError
-from guitar_jax.data.settings import SETTINGS, DatasetSetting, get_dataset
+from guitar_jax.data.settings import SETTINGS, DatasetSetting, get_dataset, get_datasets
 
 __all__ = [
     "Dataset",
@@ -19,6 +22,7 @@ __all__ = [
     "SETTINGS",
     "collect",
     "get_dataset",
+    "get_datasets",
     "load_named_policy",
     "shipped_policies",
 ]

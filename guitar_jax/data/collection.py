@@ -1,5 +1,10 @@
 """Collection: roll a policy with tremble in the batched env and record whole episodes.
 
+`collect_settings` turns the paper's settings (`settings.DatasetSetting`) into datasets and is the
+one place of the dataset cache: each setting's file is keyed by the setting, the env's model
+fingerprint and the policy file's hash, so a changed model or a retrained expert never serves
+stale data.
+
 One jitted function runs `chunk_steps` env steps in a `lax.scan` over a `TrainEnv` (which batches,
 limits and auto-resets the env). The host stitches the chunks into episodes, keeps whole episodes
 in the order they started (so that short episodes are not favoured), and stops once the first
@@ -11,7 +16,10 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
+import json
+import logging
 import math
+import time
 from pathlib import Path
 from typing import Any, Callable
 
@@ -21,9 +29,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from guitar_jax.policy import PolicyNetwork, PolicyParams, load_policy
-from guitar_jax.data.format import Dataset, DatasetMeta
+from guitar_jax.data.format import FORMAT_VERSION, Dataset, DatasetMeta
+from guitar_jax.envs import make_env
 from guitar_jax.envs.wrapper import TrainEnv
 from guitar_jax.experts.recipes import RECIPES
+from guitar_jax.paths import cache_dir
+
+log = logging.getLogger(__name__)
 
 RANDOM = "random"
 EXPERTS_DIR = Path(__file__).resolve().parents[1] / "experts" / "params"
@@ -272,6 +284,52 @@ def collect(
         },
     )
     return Dataset(meta=meta, goal=goal, **arrays)
+
+
+def cache_path(setting, fingerprint: str, policy_sha256: str, root: Path | None = None) -> Path:
+    """Cache file of a setting, keyed by everything that determines its content."""
+    blob = json.dumps(
+        {"setting": dataclasses.asdict(setting), "fingerprint": fingerprint, "policy": policy_sha256,
+         "format": FORMAT_VERSION},
+        sort_keys=True,
+    )
+    digest = hashlib.sha256(blob.encode()).hexdigest()[:16]
+    return Path(root or cache_dir()) / "datasets" / f"{setting.name}-{digest}.npz"
+
+
+def collect_settings(settings, *, cache_root: str | Path | None = None, regenerate: bool = False) -> list[Dataset]:
+    """The dataset of each `settings.DatasetSetting`: loaded from the cache, or collected and cached.
+
+    Every setting's policy is loaded (once) before anything is collected, so a policy that is not
+    shipped fails at once, not after minutes of collecting another set.
+
+    Raises:
+      FileNotFoundError: a setting's policy is not shipped (lists the shipped ones).
+    """
+    policies = [load_named_policy(s.policy) for s in settings]
+    root = Path(cache_root) if cache_root else None
+    out = []
+    for setting, policy in zip(settings, policies):
+        env = make_env(setting.env)
+        path = cache_path(setting, env.fingerprint, policy.sha256, root)
+        if regenerate or not path.is_file():
+            # First use: minutes on a CPU for the 100k-pair sets, so the CLI says what it is doing.
+            log.info("dataset %s: collecting %s transitions with policy %s on %s (first use, done once) ...",
+                     setting.name, f"{setting.n:,}", setting.policy, setting.env)
+            t0 = time.time()
+            ds = collect(
+                env, policy, setting.n, setting.tremble, setting.seed, num_envs=setting.num_envs,
+                max_t=setting.max_t, deterministic=setting.deterministic,
+                extra={"setting": setting.name, "role": setting.role, "learner_env": setting.learner_env},
+            )
+            ds = ds.take(setting.take) if setting.take is not None else ds
+            ds.save(path)
+            log.info("dataset %s: collected in %.0f s, cached at %s", setting.name, time.time() - t0, path)
+        else:
+            ds = Dataset.load(path)
+        ds.check_env(env)
+        out.append(ds)
+    return out
 
 
 class _Stitcher:

@@ -1,10 +1,9 @@
 """The paper's dataset settings (appendix E) as data, and `get_dataset` with an on-disk cache.
 
 Each setting says which env the data is recorded on, which shipped policy rolls it out, how many
-transitions and with what tremble. `get_dataset(name)` generates the dataset deterministically from
-the shipped policy the first time and loads it from `guitar_jax.paths.cache_dir()` afterwards; the
-cache key includes the setting, the env's model fingerprint and the policy file's hash, so a changed
-model or a retrained expert never serves stale data.
+transitions and with what tremble. `get_dataset(name)` resolves the name to its setting and hands it
+to `collection.collect_settings`, which generates the dataset deterministically from the shipped
+policy the first time and loads it from `guitar_jax.paths.cache_dir()` afterwards.
 
 Shipped expert names are the env they were trained on (`guitar_jax/experts/params/<env>.msgpack`):
 pi_E of the default morphology is "ant"/"humanoid"/"hopper", pi* of the learner's morphology is
@@ -15,18 +14,10 @@ pi_E of the default morphology is "ant"/"humanoid"/"hopper", pi* of the learner'
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
-import logging
-import time
 from pathlib import Path
 
-from guitar_jax.data.collection import collect, load_named_policy
-from guitar_jax.data.format import FORMAT_VERSION, Dataset
-from guitar_jax.envs import make_env
-from guitar_jax.paths import cache_dir
-
-log = logging.getLogger(__name__)
+from guitar_jax.data.collection import collect_settings
+from guitar_jax.data.format import Dataset
 
 
 @dataclasses.dataclass(frozen=True)
@@ -148,54 +139,23 @@ def settings_for(learner_env: str) -> dict[str, DatasetSetting]:
     return found
 
 
-def cache_path(setting: DatasetSetting, fingerprint: str, policy_sha256: str, root: Path | None = None) -> Path:
-    """Cache file of a setting, keyed by everything that determines its content."""
-    blob = json.dumps(
-        {"setting": dataclasses.asdict(setting), "fingerprint": fingerprint, "policy": policy_sha256,
-         "format": FORMAT_VERSION},
-        sort_keys=True,
-    )
-    digest = hashlib.sha256(blob.encode()).hexdigest()[:16]
-    return Path(root or cache_dir()) / "datasets" / f"{setting.name}-{digest}.npz"
-
-
-def build(setting: DatasetSetting, env, policy, **collect_kwargs) -> Dataset:
-    """Collects a setting's dataset (no cache) with a given env and policy."""
-    ds = collect(
-        env, policy, setting.n, setting.tremble, setting.seed, num_envs=setting.num_envs, max_t=setting.max_t,
-        deterministic=setting.deterministic,
-        extra={"setting": setting.name, "role": setting.role, "learner_env": setting.learner_env},
-        **collect_kwargs,
-    )
-    return ds.take(setting.take) if setting.take is not None else ds
-
-
-def get_dataset(name: str, *, cache_root: str | Path | None = None, regenerate: bool = False) -> Dataset:
-    """The dataset of a paper setting: loaded from the cache, or generated and cached on first use.
+def get_datasets(names, *, cache_root: str | Path | None = None, regenerate: bool = False) -> list[Dataset]:
+    """The datasets of paper settings, in the order named: each loaded from the cache, or generated
+    and cached on first use (`collection.collect_settings`).
 
     Args:
-      name: a key of `SETTINGS`.
+      names: keys of `SETTINGS`.
       cache_root: folder of the cache (default `guitar_jax.paths.cache_dir()`, which honours
         GUITAR_JAX_CACHE); files go under `<root>/datasets/`.
       regenerate: collect again even where a cached file exists.
 
     Raises:
       ValueError: unknown setting (lists the valid ones).
-      FileNotFoundError: the setting's policy is not shipped (lists the shipped ones).
+      FileNotFoundError: a setting's policy is not shipped (lists the shipped ones), before any collecting.
     """
-    setting = get_setting(name)
-    env = make_env(setting.env)
-    policy = load_named_policy(setting.policy)
-    path = cache_path(setting, env.fingerprint, policy.sha256, Path(cache_root) if cache_root else None)
-    if path.is_file() and not regenerate:
-        ds = Dataset.load(path)
-    else:
-        # First use: minutes on a CPU for the 100k-pair sets, so the CLI says what it is doing.
-        log.info("dataset %s: collecting %s transitions with policy %s on %s (first use, done once) ...",
-                 name, f"{setting.n:,}", setting.policy, setting.env)
-        t0 = time.time()
-        ds = build(setting, env, policy)
-        ds.save(path)
-        log.info("dataset %s: collected in %.0f s, cached at %s", name, time.time() - t0, path)
-    ds.check_env(env)
-    return ds
+    return collect_settings([get_setting(name) for name in names], cache_root=cache_root, regenerate=regenerate)
+
+
+def get_dataset(name: str, *, cache_root: str | Path | None = None, regenerate: bool = False) -> Dataset:
+    """The dataset of one paper setting (see `get_datasets`)."""
+    return get_datasets([name], cache_root=cache_root, regenerate=regenerate)[0]
