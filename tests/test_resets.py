@@ -193,7 +193,7 @@ def test_fixed_horizon_ignores_terminations():
 
 def test_buffer_of_another_model_is_refused(env):
     ant = gj.make_env("ant")
-    with pytest.raises(ModelMismatchError, match="nq=15, nv=14.*'pointmass' \\(nq=2, nv=2\\)"):
+    with pytest.raises(ModelMismatchError, match="nq 15, nv 14\\) does not match env 'pointmass' \\(model \\w+, nq 2, nv 2\\)"):
         ResetBuffer.create(env, np.zeros((3, 15)), np.zeros((3, 14)), recorded_on=("ant", ant.fingerprint))
     with pytest.raises(ModelMismatchError, match="fingerprint"):
         ResetBuffer.create(ant, np.zeros((3, 15)), np.zeros((3, 14)),

@@ -21,7 +21,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from guitar_jax.envs.model_check import ModelMismatchError
+from guitar_jax.envs.model_check import ModelMismatchError, check_model
 from guitar_jax.types import Transition
 from guitar_jax.version import __version__
 
@@ -57,10 +57,8 @@ class DatasetError(ValueError):
     """A dataset file or array set that is unreadable or inconsistent; the message names both."""
 
 
-class EnvMismatchError(ModelMismatchError):
-    """A dataset recorded on a different model than the env it is used with.
-
-    A `ModelMismatchError`, like the reset buffer's, so callers catch one type for both."""
+# A dataset recorded on another model than its env: the reset buffer's error, so callers catch one type.
+EnvMismatchError = ModelMismatchError
 
 
 def package_version() -> str:
@@ -271,27 +269,12 @@ class Dataset:
             discriminator, or FILTER's expert resets in a same-sized morphology).
 
         Raises:
-          EnvMismatchError (a ValueError): naming the dataset's env and fingerprint and the env's.
+          ModelMismatchError (a ValueError): naming the dataset's env and fingerprint and the env's.
         """
         m = self.meta
-        problems = []
-        if same_model and m.fingerprint != env.fingerprint:
-            problems.append("model fingerprint")
-        for label, mine, theirs in (
-            ("nq", m.nq, env.nq),
-            ("nv", m.nv, env.nv),
-            ("observation size", m.obs_size, env.observation_size),
-            ("action size", m.action_size, env.action_size),
-        ):
-            if int(mine) != int(theirs):
-                problems.append(f"{label} {mine} vs {theirs}")
-        if problems:
-            raise EnvMismatchError(
-                f"dataset recorded on env '{m.env}' (model {m.fingerprint}, nq {m.nq}, nv {m.nv}) does not "
-                f"match env '{env.name}' (model {env.fingerprint}, nq {env.nq}, nv {env.nv}): differs in "
-                f"{', '.join(problems)}. Use a dataset collected on '{env.name}' "
-                f"(python -m guitar_jax.data collect --env {env.name} ...)."
-            )
+        check_model("dataset", m.env, m.fingerprint, env, nq=m.nq, nv=m.nv, obs_size=m.obs_size,
+                    action_size=m.action_size, same_model=same_model,
+                    fix=f"Use a dataset collected on '{env.name}' (python -m guitar_jax.data collect --env {env.name} ...).")
 
     # ----------------------------------------------------------------------------- views
     def transitions(self) -> Transition:

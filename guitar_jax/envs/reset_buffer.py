@@ -34,7 +34,7 @@ class ResetBuffer:
         return self.qpos[i], self.qvel[i], self.t[i], self.goal[i]
 
     def check(self, env) -> None:
-        check_model("reset buffer", self.env_name, self.fingerprint, self.qpos.shape[1], self.qvel.shape[1], env)
+        check_model("reset buffer", self.env_name, self.fingerprint, env, nq=self.qpos.shape[1], nv=self.qvel.shape[1])
 
     @classmethod
     def create(cls, env, qpos, qvel, t=None, goal=None, *, recorded_on=None) -> "ResetBuffer":
@@ -45,7 +45,7 @@ class ResetBuffer:
         if n == 0:
             raise ValueError("a reset buffer needs at least one state")
         name, fp = recorded_on if recorded_on else (env.name, env.fingerprint)
-        check_model("reset buffer", name, fp, qpos.shape[1], qvel.shape[1], env)
+        check_model("reset buffer", name, fp, env, nq=qpos.shape[1], nv=qvel.shape[1])
         t = np.zeros(n, np.int32) if t is None else np.asarray(t, np.int32)
         if goal is None:
             goal = np.broadcast_to(np.asarray(env.task.default_goal(jax.random.key(0))), (n, env.goal_size))
