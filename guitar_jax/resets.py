@@ -5,6 +5,7 @@ import numpy as np
 
 from guitar_jax.envs.model_check import ModelMismatchError
 from guitar_jax.envs.reset_buffer import ResetBuffer
+from guitar_jax.envs.rollout import rollout
 from guitar_jax.envs.wrapper import TrainEnv
 
 __all__ = ["ModelMismatchError", "ResetBuffer", "from_dataset", "from_rollin"]
@@ -35,15 +36,12 @@ def from_rollin(env, network, params, num_states: int, key: jax.Array, num_envs:
 
     @jax.jit
     def roll(key):
-        state = venv.reset(key)
-
-        def body(state, _):
-            # Record the state the next action is taken from, with its episode step.
-            rec = (state.pipeline_state.qpos, state.pipeline_state.qvel, state.info["t"], state.info["goal"])
-            # refresh after every step: every reset a fresh draw (a no-op but in the pool).
-            return venv.refresh(venv.step(state, network.mode(params, state.obs))), rec
-
-        _, rec = jax.lax.scan(body, state, None, length=horizon)
+        # Record the state the next action is taken from, with its episode step; refresh after
+        # every step: every reset a fresh draw (a no-op but in the pool).
+        _, rec = rollout(venv.step, lambda state, _: (network.mode(params, state.obs), None),
+                         lambda state, action, aux, nxt: (state.pipeline_state.qpos, state.pipeline_state.qvel,
+                                                          state.info["t"], state.info["goal"]),
+                         venv.reset(key), None, length=horizon, carry=venv.refresh)
         # Explicit sizes: -1 cannot be inferred for the goal of a goal-free env ([H, N, 0]).
         return jax.tree.map(lambda x: x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:]), rec)
 

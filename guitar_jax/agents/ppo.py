@@ -38,6 +38,7 @@ from guitar_jax.policy import PolicyNetwork, PolicyParams
 from guitar_jax.agents.sac import RewardFn, check_reward_fn, episode_metrics
 from guitar_jax.config import PPOConfig
 from guitar_jax.nets import tanh_gaussian_log_prob
+from guitar_jax.envs.rollout import episode_info, rollout
 from guitar_jax.optim import make_optimizer
 
 
@@ -156,22 +157,20 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
     def collect(policy: PolicyParams, env_state, key: jax.Array):
         """num_unrolls x unroll_length steps of all envs -> (env_state, Rollout [U, T, B, ...], episode info)."""
 
-        def one(env_state, k):
+        def act(env_state, k):
             mean, log_std = network.distribution(policy, env_state.obs)
             u = mean + jnp.exp(log_std) * jax.random.normal(k, mean.shape)
-            action = jnp.tanh(u)
-            nxt = env.step(env_state, action)
-            tr = env.transition(env_state, action, nxt)
+            return jnp.tanh(u), (u, tanh_gaussian_log_prob(u, mean, log_std))
+
+        def record(env_state, action, aux, nxt):
+            (u, log_prob), tr = aux, env.transition(env_state, action, nxt)
             done = jnp.maximum(1.0 - tr.discount, tr.truncation)
-            step = Rollout(
-                obs=tr.obs, raw_action=u, log_prob=tanh_gaussian_log_prob(u, mean, log_std), reward=tr.reward,
-                discount=tr.discount, done=done, next_obs=tr.next_obs,
-            )
-            ep = (nxt.done, nxt.info["episode_return"], nxt.info["episode_length"])
-            return nxt, (step, ep)
+            step = Rollout(obs=tr.obs, raw_action=u, log_prob=log_prob, reward=tr.reward,
+                           discount=tr.discount, done=done, next_obs=tr.next_obs)
+            return step, episode_info(nxt)
 
         def unroll(env_state, k):
-            return jax.lax.scan(one, env_state, jax.random.split(k, cfg.unroll_length))
+            return rollout(env.step, act, record, env_state, jax.random.split(k, cfg.unroll_length))
 
         env_state, (data, (dones, rets, lens)) = jax.lax.scan(unroll, env_state, jax.random.split(key, cfg.num_unrolls))
         return env_state, data, episode_metrics(dones, rets, lens)

@@ -42,6 +42,7 @@ from guitar_jax.agents.critic import QEnsemble, split_input_pays
 from guitar_jax.agents.losses import polyak, soft_q_target
 from guitar_jax.policy import PolicyNetwork, PolicyParams, SDEPolicyNetwork
 from guitar_jax.config import SACConfig
+from guitar_jax.envs.rollout import record_transition, rollout
 from guitar_jax.optim import make_optimizer
 from guitar_jax.types import Transition
 
@@ -322,19 +323,16 @@ def make(cfg: SACConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         else:
             policy_action = lambda obs, k: network.sample(policy, obs, k)[0]
 
-        def one(env_state, k):
+        def act(env_state, k):
             k_pi, k_rand = jax.random.split(k)
             a_pi = policy_action(env_state.obs, k_pi)
             a_rand = jax.random.uniform(k_rand, a_pi.shape, minval=-1.0, maxval=1.0)
-            action = jnp.where(explore, a_rand, a_pi)
-            nxt = env.step(env_state, action)
-            tr = env.transition(env_state, action, nxt)
-            ep = (nxt.done, nxt.info["episode_return"], nxt.info["episode_length"])
-            return nxt, (tr, ep)
+            return jnp.where(explore, a_rand, a_pi), None
 
         # refresh: the pool's pending resets are redrawn here, once per step, not per env step.
         env_state = env.refresh(state.env_state)
-        env_state, (trs, (dones, rets, lens)) = jax.lax.scan(one, env_state, jax.random.split(key, cfg.train_freq))
+        env_state, (trs, (dones, rets, lens)) = rollout(env.step, act, record_transition(env), env_state,
+                                                        jax.random.split(key, cfg.train_freq))
         flat = jax.tree_util.tree_map(lambda x: x.reshape((per_step,) + x.shape[2:]), trs)
         return env_state, flat, episode_metrics(dones, rets, lens)
 

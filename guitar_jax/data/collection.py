@@ -22,6 +22,7 @@ import numpy as np
 
 from guitar_jax.policy import PolicyNetwork, PolicyParams, load_policy
 from guitar_jax.data.format import Dataset, DatasetMeta
+from guitar_jax.envs.rollout import rollout
 from guitar_jax.envs.wrapper import TrainEnv
 from guitar_jax.experts.recipes import RECIPES
 
@@ -148,22 +149,13 @@ def _chunk_fn(env, num_envs: int, limit: int, network: PolicyNetwork | None, det
     act_size = env.action_size
     goal_size = int(getattr(env, "goal_size", 0))
 
-    def body(carry, _):
-        state, key, params, p = carry
+    def keys(key, _):  # the per-step keys (policy, tremble flip, random action) of one key chain
         key, k_pol, k_flip, k_rand = jax.random.split(key, 4)
-        obs = state.obs
-        if network is None:
-            action = jax.random.uniform(k_pol, (num_envs, act_size), minval=-1.0, maxval=1.0)
-        else:
-            action = network.act(params, obs, k_pol, deterministic=deterministic)
-        trembled = jax.random.uniform(k_flip, (num_envs,)) < p
-        random_action = jax.random.uniform(k_rand, (num_envs, act_size), minval=-1.0, maxval=1.0)
-        action = jnp.where(trembled[:, None], random_action, action)
-        nxt = venv.step(state, action)
-        # Refreshed after the record: every recorded episode starts from its own draw (a no-op but in the pool).
-        nxt_refreshed = venv.refresh(nxt)
+        return key, (k_pol, k_flip, k_rand)
+
+    def record(state, action, trembled, nxt):
         rec = {
-            "obs": obs,
+            "obs": state.obs,
             "action": action,
             "next_obs": nxt.info["last_obs"],
             "qpos": state.pipeline_state.qpos,
@@ -176,11 +168,23 @@ def _chunk_fn(env, num_envs: int, limit: int, network: PolicyNetwork | None, det
         }
         if goal_size:  # the env keeps the episode goal [B, g] in info (empty for locomotion)
             rec["goal"] = state.info["goal"]
-        return (nxt_refreshed, key, params, p), rec
+        return rec
 
     @jax.jit
     def chunk(state, key, params, p):
-        (state, key, _, _), rec = jax.lax.scan(body, (state, key, params, p), None, length=steps)
+        def act(state, ks):
+            k_pol, k_flip, k_rand = ks
+            if network is None:
+                action = jax.random.uniform(k_pol, (num_envs, act_size), minval=-1.0, maxval=1.0)
+            else:
+                action = network.act(params, state.obs, k_pol, deterministic=deterministic)
+            trembled = jax.random.uniform(k_flip, (num_envs,)) < p
+            random_action = jax.random.uniform(k_rand, (num_envs, act_size), minval=-1.0, maxval=1.0)
+            return jnp.where(trembled[:, None], random_action, action), trembled
+
+        key, step_keys = jax.lax.scan(keys, key, None, length=steps)
+        # Refreshed after the record: every recorded episode starts from its own draw (a no-op but in the pool).
+        state, rec = rollout(venv.step, act, record, state, step_keys, carry=venv.refresh)
         return state, key, rec
 
     return venv, jax.jit(venv.reset), chunk

@@ -32,6 +32,7 @@ import jax.numpy as jnp
 
 from guitar_jax.agents import ppo, sac
 from guitar_jax.policy import PolicyNetwork, PolicyParams, SDEPolicyNetwork
+from guitar_jax.envs.rollout import rollout
 from guitar_jax.envs.wrapper import TrainEnv, backend_auto_reset
 from guitar_jax.irl import discriminator as disc_lib
 from guitar_jax.resets import ResetBuffer
@@ -176,14 +177,11 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         else:
             act = lambda obs, t, k: network.sample(policy, obs, k)[0]
 
-        def body(state, xs):
-            t, k = xs
-            action = act(state.obs, t, k)
-            # refresh after every step: the learner's samples never repeat a start state (a no-op but in the pool).
-            return learner_env.refresh(learner_env.step(state, action)), (state.obs, action)
-
+        # refresh after every step: the learner's samples never repeat a start state (a no-op but in the pool).
         xs = (jnp.arange(horizon), jax.random.split(k_run, horizon))
-        _, (obs, action) = jax.lax.scan(body, state, xs)
+        _, (obs, action) = rollout(learner_env.step, lambda state, x: (act(state.obs, *x), None),
+                                   lambda state, action, aux, nxt: (state.obs, action), state, xs,
+                                   carry=learner_env.refresh)
         flat = lambda x: x.reshape((-1, x.shape[-1]))
         return disc_lib.Batch(obs=flat(obs), action=flat(action))
 
