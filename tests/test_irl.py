@@ -176,13 +176,13 @@ def test_ppo_learner_samples_can_ride_in_the_rollout(pointmass_data):
     num_envs / 32, else make says which sizes to change. Two iterations run and stay finite."""
     expert, offline = pointmass_data
     env = gj.make_env("pointmass")
-    with pytest.raises(ValueError, match=r"needs 3 start-only envs .* 400 samples .* num_envs / 32 = 2"):
+    with pytest.raises(ValueError, match=r"needs 3 learner envs .* 400 samples .* num_envs / 32 = 2"):
         gj.irl.make(small_config(learner_source="rollout"), env, expert, gj.resets.from_dataset(offline, env))
     cfg = small_config(learner_source="rollout", disc_every=20_480, steps=40_960)
     algo = gj.irl.make(cfg, env, expert, gj.resets.from_dataset(offline, env))
     state, metrics = jax.jit(lambda s: jax.lax.scan(lambda c, _: algo.step(c), s, None, length=2))(algo.init(jax.random.key(0)))
     assert int(state.env_steps) == 2 * algo.env_steps_per_iteration == 40_960
-    assert not any(k.startswith("tail/") for k in metrics)
+    assert not any(k.startswith("tail/") for k in metrics)  # the samples are an output, not metrics
     assert np.all(np.isfinite(np.asarray(metrics["disc/loss"])))
     with pytest.raises(ConfigError, match="learner_source 'rollout' needs solver 'ppo'"):
         small_config(learner_source="rollout", solver="sac")

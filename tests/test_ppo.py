@@ -107,18 +107,23 @@ def test_bad_sizes_fail_at_make():
 
 
 @pytest.mark.slow
-def test_tail_envs_report_their_rollout():
-    """tail_envs=L: "tail/obs" holds the rollout of the last L envs in [unroll, time, env] order,
-    so its first L rows are those envs' observations before the step; actions lie in [-1, 1]."""
+def test_learner_envs_return_their_samples():
+    """learner_envs=L: step_with_samples returns the (s, a) of the last L envs in [unroll, time, env]
+    order, so the first L rows are those envs' observations before the step; actions lie in [-1, 1];
+    `step` is the same step without them (equal states, equal metrics)."""
     # (auto_reset "pool", the GPU default, here: its pending states ride in the scanned env state.)
-    venv = TrainEnv(gj.make_env("pointmass"), num_envs=8, start_only=3, auto_reset="pool")
+    venv = TrainEnv(gj.make_env("pointmass"), num_envs=8, learner_envs=3, auto_reset="pool")
     cfg = ppo.PPOConfig(unroll_length=5, num_unrolls=2, num_minibatches=4, policy_hidden=(16,), value_hidden=(16,))
-    agent = ppo.make(cfg, venv, tail_envs=3)
+    agent = ppo.make(cfg, venv, learner_envs=3)
     state = jax.jit(agent.init)(jax.random.key(0))
-    _, metrics = jax.jit(agent.step)(state)
-    assert metrics["tail/obs"].shape == (2 * 5 * 3, venv.observation_size)
-    assert metrics["tail/action"].shape == (2 * 5 * 3, venv.action_size)
-    np.testing.assert_array_equal(metrics["tail/obs"][:3], state.env_state.obs[-3:])
-    assert float(jnp.max(jnp.abs(metrics["tail/action"]))) <= 1.0
-    with pytest.raises(ValueError, match=r"tail_envs must lie in \[0, num_envs=8\], got 9"):
-        ppo.make(cfg, venv, tail_envs=9)
+    new, metrics, samples = jax.jit(agent.step_with_samples)(state)
+    assert samples.obs.shape == (2 * 5 * 3, venv.observation_size)
+    assert samples.action.shape == (2 * 5 * 3, venv.action_size)
+    np.testing.assert_array_equal(samples.obs[:3], state.env_state.obs[-3:])
+    assert float(jnp.max(jnp.abs(samples.action))) <= 1.0
+    plain, plain_metrics = jax.jit(agent.step)(state)
+    for a, b in zip(jax.tree.leaves(plain.policy), jax.tree.leaves(new.policy)):
+        np.testing.assert_array_equal(a, b)
+    assert set(plain_metrics) == set(metrics)
+    with pytest.raises(ValueError, match=r"learner_envs must lie in \[0, num_envs=8\], got 9"):
+        ppo.make(cfg, venv, learner_envs=9)

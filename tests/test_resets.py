@@ -37,7 +37,7 @@ def sixteen(env, buffer):
     compile-bound)."""
     @functools.cache
     def get(mode):
-        venv = TrainEnv(env, num_envs=16, resets=buffer, alpha=1.0, start_only=4, **MODES[mode])
+        venv = TrainEnv(env, num_envs=16, resets=buffer, alpha=1.0, learner_envs=4, **MODES[mode])
         return venv, jax.jit(venv.reset), jax.jit(venv.step)
 
     return get
@@ -237,8 +237,8 @@ def test_bc_rollin_buffer_on_a_goal_free_env():
 
 @pytest.mark.slow
 @AUTO_RESETS
-def test_start_only_envs_never_reset_from_the_buffer(env, buffer, sixteen, mode):
-    """The last `start_only` envs reset to the start distribution, at reset and at auto-reset
+def test_learner_envs_never_reset_from_the_buffer(env, buffer, sixteen, mode):
+    """The last `learner_envs` envs reset to the start distribution, at reset and at auto-reset
     (alpha = 1 sends every other env to the buffer)."""
     _, reset, step = sixteen(mode)
     s = reset(jax.random.key(5))
@@ -249,5 +249,5 @@ def test_start_only_envs_never_reset_from_the_buffer(env, buffer, sixteen, mode)
         s = step(s, jnp.zeros((16, 2)))
     np.testing.assert_array_equal(np.asarray(s.info["t"])[12:], 1)
     assert not in_buffer(s)[12:].any()
-    with pytest.raises(ValueError, match=r"start_only must lie in \[0, num_envs=16\], got 17"):
-        TrainEnv(env, 16, buffer, alpha=1.0, start_only=17)
+    with pytest.raises(ValueError, match=r"learner_envs must lie in \[0, num_envs=16\], got 17"):
+        TrainEnv(env, 16, buffer, alpha=1.0, learner_envs=17)

@@ -75,14 +75,24 @@ class Rollout:
     next_obs: jax.Array
 
 
+class LearnerSamples(NamedTuple):
+    """The (s, a) of a batch's last `learner_envs` envs: [U * T * L, ...] in [unroll, time, env]
+    order, a = the action the env got (tanh of the raw action)."""
+
+    obs: jax.Array
+    action: jax.Array
+
+
 class Agent(NamedTuple):
-    """init(key) -> PPOState; step(state) -> (state, metrics); network: the PolicyNetwork;
+    """init(key) -> PPOState; step(state) -> (state, metrics); step_with_samples(state) ->
+    (state, metrics, LearnerSamples of the batch's learner envs); network: the PolicyNetwork;
     policy(state) -> PolicyParams.
     init comes jitted (it composes with vmap and an outer jit): run eagerly, the MJX reset
     dispatches op by op, 4x slower than its compile."""
 
     init: Callable[[jax.Array], PPOState]
     step: Callable[[PPOState], tuple[PPOState, dict]]
+    step_with_samples: Callable[[PPOState], tuple[PPOState, dict, LearnerSamples]]
     network: PolicyNetwork
     policy: Callable[[PPOState], PolicyParams]
     config: PPOConfig
@@ -100,7 +110,7 @@ def tanh_gaussian_entropy(mean: jax.Array, log_std: jax.Array, key: jax.Array) -
 
 
 def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: Any = None,
-         tail_envs: int = 0) -> Agent:
+         learner_envs: int = 0) -> Agent:
     """PPO on a batched TrainEnv.
 
     Args:
@@ -109,10 +119,9 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
       reward_fn: optional reward_fn(reward_params, obs [N,obs], action [N,act], next_obs [N,obs]) -> [N]
         used instead of the env reward.
       reward_params: initial params of reward_fn, stored in every new state.
-      tail_envs: with L > 0, `step`'s metrics also hold the rollout of the last L envs,
-        "tail/obs" [U * T * L, obs] and "tail/action" [U * T * L, act] (the actions the envs got):
-        the IRL loop's learner samples, from envs that reset to the start distribution only
-        (TrainEnv(start_only=L)), collected by the same batched env steps as the PPO batch.
+      learner_envs: L, the last envs of the batch whose (s, a) `step_with_samples` returns: the IRL
+        loop's learner samples, from envs that reset to the start distribution only
+        (TrainEnv(learner_envs=L)), collected by the same batched env steps as the PPO batch.
 
     Raises:
       ValueError: for sizes that do not divide into minibatches or a reward_fn of the wrong shape.
@@ -130,8 +139,8 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
             f"num_unrolls * num_envs = {cfg.num_unrolls} * {num_envs} = {sequences} unrolls; change num_minibatches, "
             f"num_unrolls or num_envs")
     check_reward_fn(reward_fn, reward_params, obs_size, action_size, batch)
-    if not 0 <= tail_envs <= num_envs:
-        raise ValueError(f"tail_envs must lie in [0, num_envs={num_envs}], got {tail_envs}")
+    if not 0 <= learner_envs <= num_envs:
+        raise ValueError(f"learner_envs must lie in [0, num_envs={num_envs}], got {learner_envs}")
 
     network = PolicyNetwork(obs_size, action_size, tuple(cfg.policy_hidden), cfg.activation)
     value_net = ValueNet(hidden=tuple(cfg.value_hidden), activation=cfg.activation)
@@ -224,7 +233,7 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
             "train/value": jnp.mean(v),
         }
 
-    def step(state: PPOState) -> tuple[PPOState, dict]:
+    def step_with_samples(state: PPOState) -> tuple[PPOState, dict, LearnerSamples]:
         key, k_collect, k_sgd = jax.random.split(state.key, 3)
         # refresh: the pool's pending resets are redrawn here, once per step, not per env step.
         env_state, data, ep_metrics = collect(state.policy, env.refresh(state.env_state), k_collect)
@@ -273,9 +282,6 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         metrics = jax.tree_util.tree_map(jnp.mean, metrics)
         env_steps = state.env_steps + batch
         metrics = {**metrics, **ep_metrics, "train/env_steps": env_steps, "train/reward": jnp.mean(reward)}
-        if tail_envs:
-            tail = lambda x: x[:, :, num_envs - tail_envs:].reshape((-1,) + x.shape[3:])
-            metrics.update({"tail/obs": tail(data.obs), "tail/action": tail(jnp.tanh(data.raw_action))})
         new = state.replace(
             policy=PolicyParams(normalizer=normalizer, network=params[0]),
             value=params[1],
@@ -285,6 +291,11 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
             env_steps=env_steps,
             updates=state.updates + updates_per_step,
         )
-        return new, metrics
+        learner = lambda x: x[:, :, num_envs - learner_envs:].reshape((-1,) + x.shape[3:])
+        return new, metrics, LearnerSamples(obs=learner(data.obs), action=learner(jnp.tanh(data.raw_action)))
 
-    return Agent(init=jax.jit(init), step=step, network=network, policy=lambda s: s.policy, config=cfg)
+    def step(state: PPOState) -> tuple[PPOState, dict]:
+        return step_with_samples(state)[:2]
+
+    return Agent(init=jax.jit(init), step=step, step_with_samples=step_with_samples, network=network,
+                 policy=lambda s: s.policy, config=cfg)

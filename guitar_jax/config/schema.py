@@ -229,7 +229,8 @@ class Config:
     disc_every: int = field(10_000, "solver env steps between discriminator updates")
     learner_trajectories: int = field(4, "learner episodes from the start distribution per discriminator update")
     learner_source: str = field(
-        "episodes", "learner samples of the discriminator: episodes (separate) | rollout (start-only envs of PPO's batch)")
+        "episodes", "learner samples of the discriminator: episodes (separate) | rollout (the PPO batch's learner_envs, "
+        "start-only envs)")
     learner_terminations: bool = field(True, "the task's terminations end the learner's episodes (false: fixed horizon)")
     reward_shift: str = field("none", "learner reward offset: none (r = -f) | learner_max (r = c - f >= 0: a fall never pays)")
     eval_every: int = field(50_000, "solver env steps between evaluations")

@@ -15,9 +15,10 @@ class TrainEnv:
 
     When an episode ends (termination, or `t >= episode_length`) the env resets: with probability
     `alpha` to a uniformly drawn `ResetBuffer` state (episode clock set to its t, so H - t steps
-    remain), else to the env's start distribution. The last `start_only` envs always reset to the
-    start distribution (the IRL loop's learner samples ride in a PPO batch there). Every reset is
-    a fresh draw through `jax.vmap(env.reset_to)`, in one of two ways (`auto_reset`):
+    remain), else to the env's start distribution. The last `learner_envs` envs always reset to the
+    start distribution: their transitions are the IRL loop's learner samples (learner_source
+    "rollout"). Every reset is a fresh draw through `jax.vmap(env.reset_to)`, in one of two ways
+    (`auto_reset`):
 
     - "chunks": on a step where episodes end (one `lax.cond`), the done envs are reset in chunks
       of B/16 (`_auto_reset`): the cost follows how many ended. Best on a CPU, where a reset's
@@ -51,12 +52,12 @@ class TrainEnv:
     AUTO_RESETS = ("auto", "chunks", "pool")
 
     def __init__(self, env: MjxEnv, num_envs: int, resets: ResetBuffer | None = None, alpha: float = 0.0,
-                 episode_length: int | None = None, start_only: int = 0, terminations: bool = True,
+                 episode_length: int | None = None, learner_envs: int = 0, terminations: bool = True,
                  auto_reset: str = "auto"):
         if num_envs <= 0:
             raise ValueError(f"num_envs must be > 0, got {num_envs}")
-        if not 0 <= start_only <= num_envs:
-            raise ValueError(f"start_only must lie in [0, num_envs={num_envs}], got {start_only}")
+        if not 0 <= learner_envs <= num_envs:
+            raise ValueError(f"learner_envs must lie in [0, num_envs={num_envs}], got {learner_envs}")
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha (probability of a reset-buffer reset) must lie in [0, 1], got {alpha}")
         if alpha > 0 and resets is None:
@@ -70,7 +71,7 @@ class TrainEnv:
         self.num_envs = num_envs
         self.resets = resets
         self.alpha = float(alpha)
-        self.start_only = int(start_only)
+        self.learner_envs = int(learner_envs)
         self.terminations = bool(terminations)
         self.episode_length = int(episode_length or env.episode_length)
         # Envs reset per chunk when episodes end (see _auto_reset); B/16 fits typical end rates.
@@ -87,8 +88,8 @@ class TrainEnv:
         return self.env.action_size
 
     def _buffer_allowed(self, idx: jax.Array) -> jax.Array:
-        """Whether env `idx` may reset from the buffer (not one of the last `start_only`)."""
-        return idx < self.num_envs - self.start_only
+        """Whether env `idx` may reset from the buffer (not one of the last `learner_envs`)."""
+        return idx < self.num_envs - self.learner_envs
 
     def _reset_one(self, rng: jax.Array, buffer_allowed: jax.Array | bool = True) -> State:
         k_start, k_pick, k_sample, k_env = jax.random.split(rng, 4)

@@ -12,7 +12,7 @@ One outer iteration (`step`):
      at the last update) with resets drawn from `resets` with probability alpha;
   2. `cfg.learner_trajectories` learner episodes from the start distribution (the solver's
      behaviour policy: stochastic, with gSDE's noise held as the SAC collector holds it), or with
-     `cfg.learner_source = "rollout"` (PPO) the transitions of the PPO batch's last L envs, which
+     `cfg.learner_source = "rollout"` (PPO) the (s, a) of the PPO batch's last L = `learner_envs` envs, which
      reset to the start distribution only: L * calls * unroll_length * num_unrolls >=
      learner_trajectories * H samples of the same occupancy measure from the policies of this
      iteration's calls, collected by the batched env steps the PPO rollout takes anyway (the
@@ -98,7 +98,7 @@ def rollout_learner_envs(cfg, calls: int, horizon: int) -> int:
     cap = cfg.num_envs // 32
     if envs > cap:
         raise ValueError(
-            f"learner_source 'rollout' needs {envs} start-only envs for learner_trajectories * H = {need} samples "
+            f"learner_source 'rollout' needs {envs} learner envs (start-only envs of the PPO batch) for learner_trajectories * H = {need} samples "
             f"per discriminator update ({per_env} per env over {calls} PPO call(s)), more than num_envs / 32 = {cap}; "
             "raise num_envs or disc_every, or set learner_source=episodes")
     return envs
@@ -130,10 +130,10 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     per_call = solver_steps_per_call(cfg, cfg.num_envs)
     calls = solver_calls_per_disc_update(cfg)
     horizon = env.episode_length
-    tail = rollout_learner_envs(cfg, calls, horizon) if cfg.learner_source == "rollout" else 0
+    learner_envs = rollout_learner_envs(cfg, calls, horizon) if cfg.learner_source == "rollout" else 0
     terminations = cfg.learner_terminations
     auto_reset = auto_reset_mode(cfg)
-    venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha, start_only=tail, terminations=terminations,
+    venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha, learner_envs=learner_envs, terminations=terminations,
                     auto_reset=auto_reset)
     per_iteration = calls * per_call
     iterations = max(1, cfg.total_env_steps // per_iteration)
@@ -151,7 +151,7 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         agent = sac.make(dataclasses.replace(cfg.sac, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder)
     else:
         agent = ppo.make(dataclasses.replace(cfg.ppo, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder,
-                         tail_envs=tail)
+                         learner_envs=learner_envs)
     learner_env = TrainEnv(env, cfg.learner_trajectories, terminations=terminations, auto_reset=auto_reset)
 
     def init(key: jax.Array) -> IRLState:
@@ -190,11 +190,16 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         # f is state.disc's (a caller may have swapped it in); the shift stays the last update's.
         shift = state.solver.reward_params[1] if shifted else None
         solver = state.solver.replace(reward_params=reward_params(state.disc.params, shift))
-        solver, solver_metrics = jax.lax.scan(lambda s, _: agent.step(s), solver, None, length=calls)
-        if tail:  # [calls, samples, ...] of the start-only envs
-            obs, action = solver_metrics.pop("tail/obs"), solver_metrics.pop("tail/action")
-            learner = disc_lib.Batch(obs=obs.reshape((-1, obs.shape[-1])), action=action.reshape((-1, action.shape[-1])))
+        if learner_envs:  # samples [calls, U * T * L, ...] of the PPO batch's learner envs
+            def call(s, _):
+                s, metrics, samples = agent.step_with_samples(s)
+                return s, (metrics, samples)
+
+            solver, (solver_metrics, samples) = jax.lax.scan(call, solver, None, length=calls)
+            flat = lambda x: x.reshape((-1, x.shape[-1]))
+            learner = disc_lib.Batch(obs=flat(samples.obs), action=flat(samples.action))
         else:
+            solver, solver_metrics = jax.lax.scan(lambda s, _: agent.step(s), solver, None, length=calls)
             learner = learner_rollout(agent.policy(solver), k_learner)
         expert_batch = disc_lib.sample_batch(k_expert, expert, dcfg.batch_size)
         learner_batch = disc_lib.sample_batch(k_sample, learner, dcfg.batch_size)
