@@ -7,7 +7,7 @@ conditionals (`stablehlo.if` / `case`) and loops (`stablehlo.while`), and the by
 state each step reads and writes. A structural check of the GPU speed gap between the wrappers
 (on XLA:GPU each conditional and loop iteration reads its predicate on the host), machine-free.
 
-    python benchmarks/env_step_hlo.py [--env ant] [--batch 4096] [--auto-resets chunks pool pool_step]
+    python benchmarks/env_step_hlo.py [--env ant] [--batch 4096] [--auto-resets chunks pool]
 """
 
 import argparse
@@ -59,7 +59,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="ant")
     parser.add_argument("--batch", type=int, default=4096)
-    parser.add_argument("--auto-resets", nargs="+", default=["chunks", "pool", "pool_step"], choices=MODES)
+    parser.add_argument("--auto-resets", nargs="+", default=["chunks", "pool"], choices=MODES)
     args = parser.parse_args(argv)
     print(f"{args.env}, {args.batch} envs, jax {jax.__version__}")
     print("| program | StableHLO ops | if / case | while | env state MB |")

@@ -13,12 +13,11 @@ ends) costs against Brax's (a select over the whole state on every step, no new 
 
 --auto-resets times TrainEnv with each of its auto-reset modes ("chunks": fresh draws in chunks on
 steps where episodes end; "pool": pending draws taken with jnp.where, drawn again by `refresh` once
-per timed rollout of --steps steps, as PPO and SAC do once per train step; "pool_step": the pool
-with pool_redraw="step", drawn again inside `step` when needed, one lax.cond per step; "auto":
-chunks on a CPU, pool on a GPU), in alternation with the rest; one table row per mode.
+per timed rollout of --steps steps, as PPO and SAC do once per train step; "auto": chunks on a
+CPU, pool on a GPU), in alternation with the rest; one table row per mode.
 
     python benchmarks/env_throughput.py [--envs ant humanoid] [--batch 256] [--steps 100] [--brax]
-        [--auto-resets chunks pool pool_step]
+        [--auto-resets chunks pool]
 """
 
 import argparse
@@ -46,13 +45,11 @@ def reset_buffer(env, n: int = 4096, seed: int = 0) -> ResetBuffer:
     return ResetBuffer.create(env, qpos, qvel, t=t, goal=goal)
 
 
-MODES = TrainEnv.AUTO_RESETS + ("pool_step",)
+MODES = TrainEnv.AUTO_RESETS
 
 
 def train_env(env, batch: int, buffer: ResetBuffer, alpha: float, mode: str) -> TrainEnv:
-    """TrainEnv of one --auto-resets mode ("pool_step": auto_reset "pool", pool_redraw "step")."""
-    if mode == "pool_step":
-        return TrainEnv(env, batch, buffer, alpha=alpha, auto_reset="pool", pool_redraw="step")
+    """TrainEnv of one --auto-resets mode."""
     return TrainEnv(env, batch, buffer, alpha=alpha, auto_reset=mode)
 
 

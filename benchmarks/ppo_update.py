@@ -3,16 +3,14 @@
 `ppo.make` runs unchanged on a null env (the TrainEnv interface, with next obs a cheap function
 of obs and action), so one timed `agent.step` is ppo.py's own update: the policy forward of the
 rollout, the normaliser update, `num_updates_per_batch` epochs of `num_minibatches` gradient steps
-of its loss (each computing its minibatch's GAE, Brax's order and the default), with next to no
-env cost. `--orders brax textbook` times the defaults and the textbook orders (GAE once per batch)
-in alternation.
+of its loss (each computing its minibatch's GAE, Brax's order), with next to no env cost; the
+best of --rounds timed steps.
 
-    python benchmarks/ppo_update.py [--envs 256] [--rounds 3] [--orders brax textbook]
+    python benchmarks/ppo_update.py [--envs 256] [--rounds 3]
 
 FLOPs: matmul FLOPs from the layer sizes (forward 1x, backward with weight grads 2x) of the
-policy and value nets on each minibatch (Brax's order: plus V of each unroll's last next obs),
-plus the batch-wide forwards of a step (rollout policy; V(s') for truncations, or with the
-textbook order V(s) and V(s')); and XLA's cost analysis of the compiled step, which counts a
+policy and value nets on each minibatch, plus V of each unroll's last next obs, plus the
+batch-wide forwards of a step (rollout policy; V(s') for truncations); and XLA's cost analysis of the compiled step, which counts a
 while-loop body (the minibatch scan) once.
 """
 
@@ -58,9 +56,6 @@ class NullEnv:
                           next_obs=state.info["last_obs"], truncation=zero)
 
 
-ORDERS = {"brax": {}, "textbook": {"normalize_first": False, "gae_per_minibatch": False, "advantage": "gae"}}
-
-
 def mlp_macs(sizes) -> int:
     return sum(a * b for a, b in zip(sizes[:-1], sizes[1:]))
 
@@ -71,12 +66,10 @@ def analytic_flops(cfg: ppo.PPOConfig, num_envs: int, obs: int, act: int) -> dic
     mb = batch // cfg.num_minibatches
     p = mlp_macs([obs, *cfg.policy_hidden, 2 * act])
     v = mlp_macs([obs, *cfg.value_hidden, 1])
-    per_minibatch = 2 * mb * 3 * (p + v)
-    if cfg.gae_per_minibatch:  # V of the last next obs of each of the minibatch's unrolls
-        per_minibatch += 2 * (mb // cfg.unroll_length) * v
+    # + V of the last next obs of each of the minibatch's unrolls (its GAE)
+    per_minibatch = 2 * mb * 3 * (p + v) + 2 * (mb // cfg.unroll_length) * v
     updates = cfg.num_updates_per_batch * cfg.num_minibatches
-    batch_value_forwards = 1 if cfg.gae_per_minibatch else 2
-    step = updates * per_minibatch + 2 * batch * p + 2 * batch_value_forwards * batch * v
+    step = updates * per_minibatch + 2 * batch * p + 2 * batch * v  # rollout policy, V(s') for truncations
     return {"batch": batch, "minibatch": mb, "updates_per_step": updates,
             "flop_per_minibatch_update": per_minibatch, "flop_per_step": step}
 
@@ -103,23 +96,17 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--envs", type=int, default=256)
     p.add_argument("--rounds", type=int, default=3)
-    p.add_argument("--orders", nargs="+", default=["brax"], choices=list(ORDERS),
-                   help="brax: the defaults (GAE in every minibatch); textbook: GAE once per batch")
     args = p.parse_args(argv)
-    runs = {}
-    for name in args.orders:
-        fn, state, info = make(ppo.PPOConfig(**ORDERS[name]), args.envs)
-        runs[name] = [fn, fn(state), info, float("inf")]
-    for _ in range(args.rounds):  # in alternation, so that a noisy host hits every order alike
-        for run in runs.values():
-            jax.block_until_ready(run[1])
-            t0 = time.perf_counter()
-            run[1] = run[0](run[1])
-            jax.block_until_ready(run[1])
-            run[3] = min(run[3], time.perf_counter() - t0)
-    for name, (_, _, info, best) in runs.items():
-        print({"orders": name, **info, "step_s": best, "minibatch_updates_per_s": info["updates_per_step"] / best,
-               "gflop_per_s": info["flop_per_step"] / best / 1e9})
+    fn, state, info = make(ppo.PPOConfig(), args.envs)
+    state, best = fn(state), float("inf")
+    for _ in range(args.rounds):
+        jax.block_until_ready(state)
+        t0 = time.perf_counter()
+        state = fn(state)
+        jax.block_until_ready(state)
+        best = min(best, time.perf_counter() - t0)
+    print({**info, "step_s": best, "minibatch_updates_per_s": info["updates_per_step"] / best,
+           "gflop_per_s": info["flop_per_step"] / best / 1e9})
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@
 #   ppo_loop:     GUITAR loop with PPO on ant at 4096, 8192 and 16384 envs (issue 6's 1M env steps/s
 #                 goal; guitar_ppo.py separates PPO calls from the learner-episode + disc overhead)
 #   vs_brax_ppo:  ours vs Brax ppo.train on our Ant, 3 seeds, same budget (issue 3's GPU comparison)
-#   env_wrappers: env steps/s of our TrainEnv (each of ${AUTO_RESETS:-chunks pool pool_step}) vs Brax's training wrappers
+#   env_wrappers: env steps/s of our TrainEnv (each of ${AUTO_RESETS:-chunks pool}) vs Brax's training wrappers
 #                 (episode limit + auto-reset by jnp.where to the first state) on the same MjxEnv and raw MJX, envs ${ENV_NAMES:-ant humanoid},
 #                 ${ENV_BATCH:-4096} envs
 #   latency:      the learner episodes' latency (benchmarks/learner_latency.py) under XLA settings, one
@@ -41,7 +41,7 @@ case $what in
   vs_brax_ppo) cmd=(python3 -u benchmarks/vs_brax.py --algos ppo --ppo-steps "${PPO_STEPS:-40000000}" --out "$OUT/results/vs_brax") ;;
   # our TrainEnv against Brax's training wrappers on the same MjxEnv (the lead for issue 3's PPO speed gap)
   env_wrappers) cmd=(python3 -u benchmarks/env_throughput.py --envs ${ENV_NAMES:-ant humanoid} --batch "${ENV_BATCH:-4096}" --steps 100 --brax
-                    --auto-resets ${AUTO_RESETS:-chunks pool pool_step}) ;;
+                    --auto-resets ${AUTO_RESETS:-chunks pool}) ;;
   latency) cmd=(bash -c 'f=$OUT/results/learner_latency.jsonl; b=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN
       python3 -u benchmarks/learner_latency.py --label default --out $f
       XLA_FLAGS="--xla_gpu_enable_command_buffer=$b,WHILE,CONDITIONAL" python3 -u benchmarks/learner_latency.py --label cmdbuf_while --out $f
