@@ -33,8 +33,8 @@ def make_joint_evaluator(env, networks: tuple, num_episodes: int, deterministic:
     Policy i's episodes are those of `make_evaluator(env, networks[i], num_episodes)(params[i],
     keys[i])`, but the P * num_episodes episodes run as one env batch: one program with one MJX
     rollout compiles instead of one per network shape (the run's reference returns: random,
-    expert, pi* and BC; 47 s against 83 s on humanoid_long_thigh, 2 CPU cores, 2026-12-21,
-    benchmarks/joint_evaluation.py). The two programs round floats alike on the pointmass (equal
+    expert, pi* and BC; 47 s against 83 s on humanoid_long_thigh, 2 CPU cores: docs/benchmark-notes.md).
+    The two programs round floats alike on the pointmass (equal
     figures, tests/test_evaluate.py); on a body as chaotic as the humanoid a last-bit difference
     can grow over 1,000 steps into a fall in one and not the other, so there the episodes agree
     in distribution, not one by one.
