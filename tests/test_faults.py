@@ -7,6 +7,7 @@ load its compiled programs from the shared XLA cache (see `_subprocess_env`) and
 other in-process tests do.
 """
 
+import dataclasses
 import json
 import os
 import shutil
@@ -25,6 +26,7 @@ from cli_helpers import cli_error
 from guitar_jax import checkpoint
 from guitar_jax import run as run_lib
 from guitar_jax.config import load_config
+from guitar_jax.irl.loop import auto_reset_mode
 from guitar_jax.paths import cache_dir
 
 pytestmark = pytest.mark.slow
@@ -39,7 +41,9 @@ SAVE_DELAY_S = 120  # the killed-during-save process is killed long before a sav
 
 
 def small_config():
-    return load_config("mm", "pointmass", "cpu", {**SETS, "total_env_steps": STEPS})
+    """The CLI's config: run.resolve records the concrete auto_reset mode in config.json."""
+    cfg = load_config("mm", "pointmass", "cpu", {**SETS, "total_env_steps": STEPS})
+    return dataclasses.replace(cfg, auto_reset=auto_reset_mode(cfg))
 
 
 def rows(run_dir: Path) -> list[dict]:
@@ -69,8 +73,10 @@ def _subprocess_env(tmp: Path) -> dict:
     xla = jax.config.jax_compilation_cache_dir or str(cache_dir() / "xla")
     Path(xla).mkdir(parents=True, exist_ok=True)
     (root / "datasets").symlink_to(cache_dir() / "datasets", target_is_directory=True)
+    # The CLI opts into XLA's Eigen dots (gj.prefer_eigen_dots); this process, a library user, did
+    # not. GUITAR_JAX_KEEP_XLA_FLAGS keeps both on one dot library, so their floats can agree.
     return {**os.environ, "GUITAR_JAX_CACHE": str(root), "JAX_COMPILATION_CACHE_DIR": xla,
-            "JAX_PLATFORMS": "cpu"}
+            "JAX_PLATFORMS": "cpu", "GUITAR_JAX_KEEP_XLA_FLAGS": "1"}
 
 
 class KilledAndResumed(threading.Thread):
