@@ -87,6 +87,13 @@ class AntRun(Task):
         return reward.astype(F32), 1.0 - healthy.astype(F32), metrics, {}
 
 
+def noisy_start(key: jax.Array, init_qpos, nv: int, noise: float) -> tuple[jax.Array, jax.Array]:
+    """init_qpos [nq] and zero velocities [nv], each entry plus U(-noise, noise) (gymnasium's reset)."""
+    k1, k2 = jax.random.split(key)
+    qpos = jnp.asarray(init_qpos, F32) + jax.random.uniform(k1, (init_qpos.shape[0],), F32, -noise, noise)
+    return qpos, jax.random.uniform(k2, (nv,), F32, -noise, noise)
+
+
 @dataclasses.dataclass(frozen=True)
 class HumanoidRun(Task):
     """Brax Humanoid: 1.25 com x-velocity + 5 healthy - 0.1 |ctrl|^2; terminates when z leaves (1, 2)."""
@@ -97,11 +104,7 @@ class HumanoidRun(Task):
     metric_names: tuple[str, ...] = ("reward/forward", "reward/healthy", "reward/ctrl", "x_position", "x_velocity")
 
     def start(self, key):
-        k1, k2 = jax.random.split(key)
-        nq = self.init_qpos.shape[0]
-        lo, hi = -self.reset_noise, self.reset_noise
-        qpos = jnp.asarray(self.init_qpos, F32) + jax.random.uniform(k1, (nq,), F32, lo, hi)
-        qvel = jax.random.uniform(k2, (nq - 1,), F32, lo, hi)
+        qpos, qvel = noisy_start(key, self.init_qpos, self.init_qpos.shape[0] - 1, self.reset_noise)
         return qpos, qvel, self.default_goal(key)
 
     def observation(self, data, goal):
@@ -149,11 +152,7 @@ class HopperRun(Task):
     metric_names: tuple[str, ...] = ("reward/forward", "reward/healthy", "reward/ctrl", "x_position", "x_velocity")
 
     def start(self, key):
-        k1, k2 = jax.random.split(key)
-        nq = self.init_qpos.shape[0]
-        lo, hi = -self.reset_noise, self.reset_noise
-        qpos = jnp.asarray(self.init_qpos, F32) + jax.random.uniform(k1, (nq,), F32, lo, hi)
-        qvel = jax.random.uniform(k2, (nq,), F32, lo, hi)  # planar: nv == nq
+        qpos, qvel = noisy_start(key, self.init_qpos, self.init_qpos.shape[0], self.reset_noise)  # planar: nv == nq
         return qpos, qvel, self.default_goal(key)
 
     def observation(self, data, goal):
