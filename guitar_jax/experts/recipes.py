@@ -3,8 +3,8 @@
 Locomotion recipes are Brax's published PPO settings for Ant and Humanoid (brax/training/
 learner configs): 4096 / 2048 envs, unroll 5 / 10, 32 minibatches, reward scale 10 / 0.1.
 Brax publishes no PPO setting for Hopper (its training notebook gives Hopper only a SAC one), so
-the hopper recipe takes the Ant one: the same kind of task (forward velocity + healthy bonus,
-termination on a fall, 1000 steps) with rewards of the same order per step.
+the hopper recipe starts from the Ant one (the same kind of task: forward velocity + healthy bonus,
+termination on a fall, 1000 steps) with a longer discount (see the recipe's comment).
 Maze recipes add potential-based shaping (experts/shaping.py) and exploring starts along the
 start-goal path, because the sparse success reward alone is not found within a GPU-minute budget.
 """
@@ -39,6 +39,7 @@ _HUMANOID_PPO = PPOConfig(unroll_length=10, num_unrolls=16, num_minibatches=32, 
                           entropy_cost=1e-3, reward_scale=0.1)
 # A saved training state (--state-dir) records its PPO settings, the activation among them;
 # experts/resume.py refuses to resume it under others.
+_HOPPER_PPO = PPOConfig(gamma=0.995, reward_scale=1.0, entropy_cost=1e-3, lr_schedule="linear")
 _MAZE_PPO = PPOConfig(gamma=0.99, reward_scale=1.0)
 _POINTMASS_PPO = PPOConfig(unroll_length=10, num_unrolls=4, num_minibatches=8, num_updates_per_batch=4,
                            gamma=0.95, reward_scale=1.0, policy_hidden=(64, 64), value_hidden=(64, 64))
@@ -51,10 +52,14 @@ RECIPES: dict[str, Recipe] = {
     # still improving, and a third of their episodes end before step 1000 (ant: mostly by bouncing
     # above z = 1); 150M is ~175 s (ant, 860k steps/s) and ~425 s (humanoid, 355k steps/s) on an H200.
     "ant": Recipe("ant", 150_000_000, 4096, _ANT_PPO),
-    "ant_long_legs": Recipe("ant_long_legs", 150_000_000, 4096, _ANT_PPO),
-    # Hopper (finite-data setting): 100M env steps. Its MJX step costs what Ant's does (5.2k against
-    # 5.5k env steps/s, 256 envs, 2 CPU cores), so ~150 s at Ant's H100 rate plus the compile.
-    "hopper": Recipe("hopper", 100_000_000, 4096, _ANT_PPO),
+    # pi* on the long legs needs twice that to beat the best learner known there (5,246): 150M gave 3,458
+    # (2026-12-14), 252M 4,352, 301M 5,506 (H100, 2026-12-23); a constant-lr run past 330M collapsed.
+    "ant_long_legs": Recipe("ant_long_legs", 300_000_000, 4096, _ANT_PPO),
+    # Hopper (finite-data setting). Ant's PPO (gamma 0.97) learnt to lunge and fall (return 560,
+    # mean length 180 at 150.7M steps, H100 2026-12-22): a 33-step horizon does not see the healthy
+    # bonus of a 1000-step episode. Hence a longer discount, reward scale 1 (Hopper's ~3 per step),
+    # the entropy weight scaled with it, and a linear lr decay to settle the final policy.
+    "hopper": Recipe("hopper", 150_000_000, 4096, _HOPPER_PPO),
     "humanoid": Recipe("humanoid", 150_000_000, 2048, _HUMANOID_PPO),
     "humanoid_long_thigh": Recipe("humanoid_long_thigh", 150_000_000, 2048, _HUMANOID_PPO),
     # Maze experts (success >= 90% wanted), shaped, with exploring starts. 2026-12-15, H100

@@ -27,6 +27,7 @@ import jax
 import numpy as np
 
 from guitar_jax.agents import ppo
+from guitar_jax.config.load import apply_overrides, parse_sets
 from guitar_jax.policy import save_policy
 from guitar_jax.envs import make_env
 from guitar_jax.envs.wrapper import TrainEnv
@@ -60,7 +61,7 @@ def build_agent(recipe: Recipe, seed: int):
 
 def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: float | None = None,
           log_every: int = 10, log=print, num_envs: int | None = None, state_dir: Path | None = None,
-          save_every: float = 600.0) -> tuple:
+          save_every: float = 600.0, ppo_overrides: dict | None = None) -> tuple:
     """Trains recipe `name`; returns (network, policy params, provenance dict).
 
     Stops at `env_steps` (default the recipe's) or once `time_budget` seconds of training have
@@ -72,6 +73,10 @@ def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: f
     or device call cut off) loses at most that much.
     """
     recipe = get_recipe(name)
+    if ppo_overrides:  # {"gamma": "0.99"}, as `--ppo gamma=0.99`; the provenance records the result
+        ppo_cfg = apply_overrides(recipe.ppo, ppo_overrides, source="--ppo", prefix="ppo.")
+        ppo_cfg.validate()
+        recipe = dataclasses.replace(recipe, ppo=ppo_cfg)
     if env_steps is not None:
         recipe = dataclasses.replace(recipe, env_steps=int(env_steps))
     if num_envs is not None:
@@ -184,14 +189,19 @@ def main(argv=None) -> int:
                    help="resume from the PPO state saved here, and save the final one here (experts/resume.py)")
     p.add_argument("--save-every", type=float, default=600.0,
                    help="with --state-dir, also save the state every this many seconds of training (default 600)")
+    p.add_argument("--ppo", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one of the recipe's PPO settings (repeatable), e.g. --ppo gamma=0.99")
     p.add_argument("--out", type=Path, default=PARAMS_DIR, help=f"folder for <name>.msgpack/.json (default {PARAMS_DIR})")
     args = p.parse_args(argv)
-    for name in args.names:
-        get_recipe(name)  # fail on a bad name before any training
+    ppo_overrides = parse_sets(args.ppo)
+    for name in args.names:  # fail on a bad name or PPO key before any training
+        ppo_cfg = apply_overrides(get_recipe(name).ppo, ppo_overrides, source="--ppo", prefix="ppo.")
+        ppo_cfg.validate()
     for name in args.names:
         network, params, prov = train(name, args.seed, args.steps, args.time_budget,
                                       log=lambda m: print(m, flush=True), num_envs=args.num_envs,
-                                      state_dir=args.state_dir, save_every=args.save_every)
+                                      state_dir=args.state_dir, save_every=args.save_every,
+                                      ppo_overrides=ppo_overrides)
         print(f"wrote {save(args.out, network, params, prov)}", flush=True)
     return 0
 
