@@ -39,7 +39,7 @@ def test_check_refuses_an_unknown_policy_before_compiling():
         check.main(["antt"])
 
 
-@pytest.mark.parametrize("name", ["ant", "ant_long_legs", "humanoid", "humanoid_long_thigh"])
+@pytest.mark.parametrize("name", ["ant", "ant_long_legs", "humanoid", "humanoid_long_thigh", "hopper"])
 def test_shipped_locomotion_policy_provenance_beats_random(name):
     """The GPU-trained policies ship with a provenance record that says where they came from."""
     from guitar_jax.data import load_named_policy
@@ -52,10 +52,11 @@ def test_shipped_locomotion_policy_provenance_beats_random(name):
     assert meta["eval_return"] > 20 * max(abs(meta["random_return"]), 1.0)
 
 
-@pytest.mark.parametrize("name", ["ant", "humanoid"])
+@pytest.mark.parametrize("name", ["ant", "humanoid", "hopper"])
 def test_shipped_locomotion_experts_run_nearly_full_episodes(name):
-    """The experts of the paper's Ant and Humanoid settings (150M env steps, 2026-12-22): their GPU
-    evaluation's mean episode length is near the 1000-step horizon (ant 962, humanoid 992)."""
+    """The experts of the paper's Ant, Humanoid and Hopper settings (150M env steps, 2026-12-22/23):
+    their GPU evaluation's mean episode length is near the 1000-step horizon (ant 962, humanoid 992,
+    hopper 1000; the Ant-recipe hopper of 2026-12-22 fell after 180 steps)."""
     from guitar_jax.data import load_named_policy
 
     meta = load_named_policy(name).meta
@@ -153,3 +154,28 @@ def test_a_run_cut_off_mid_way_leaves_its_last_periodic_state(tmp_path):
     assert record["env_steps"] == 51_200 and record["calls"] == 1  # 20 of 30 PPO steps, saved after the second chunk
     _, _, prov = train.train("pointmass", env_steps=76_800, state_dir=tmp_path, log=lambda m: None)
     assert prov["env_steps"] == 76_800 and prov["calls"] == 2
+
+
+def test_ant_long_legs_pistar_scores_above_the_best_learner_known_on_its_body():
+    """The paper's pi* is the best realizable policy: it must not be beaten by a learner on the same
+    body. Best learner known on ant_long_legs: 5,246 (GUITAR, gpu preset, H100, 2026-12-22); the
+    252M-step pi* it replaces scored 4,352."""
+    from guitar_jax.data import load_named_policy
+
+    meta = load_named_policy("ant_long_legs").meta
+    assert meta["eval_return"] >= 5246 and meta["eval_episodes"] >= 64
+
+
+def test_train_applies_and_records_ppo_overrides():
+    """`--ppo KEY=VALUE` changes the recipe that trains (and so its provenance); an unknown key
+    fails before any training, naming it."""
+    from guitar_jax.config.load import ConfigError
+    from guitar_jax.experts import train
+
+    recipe = train.resolve_recipe("ant_long_legs", 1000, 8, {"lr_schedule": "linear", "gamma": "0.99"})
+    assert (recipe.ppo.lr_schedule, recipe.ppo.gamma, recipe.env_steps, recipe.num_envs) == ("linear", 0.99, 1000, 8)
+    assert train.resolve_recipe("ant_long_legs").ppo.lr_schedule == "constant"
+    with pytest.raises(ConfigError, match="ppo.gama"):
+        train.main(["ant_long_legs", "--ppo", "gama=0.99"])
+    with pytest.raises(ValueError, match="lr_schedule"):
+        train.resolve_recipe("ant_long_legs", ppo_overrides={"lr_schedule": "cosine"})

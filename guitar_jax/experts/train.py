@@ -59,6 +59,24 @@ def build_agent(recipe: Recipe, seed: int):
     return ppo.make(cfg, venv, reward_fn, reward_params), env
 
 
+def resolve_recipe(name: str, env_steps: int | None = None, num_envs: int | None = None,
+                   ppo_overrides: dict | None = None) -> Recipe:
+    """Recipe `name` with the command line's changes: env steps, env batch, PPO settings
+    ({"gamma": "0.99"}, as `--ppo gamma=0.99`; the provenance records the result)."""
+    recipe = get_recipe(name)
+    if ppo_overrides:
+        ppo_cfg = apply_overrides(recipe.ppo, ppo_overrides, source="--ppo", prefix="ppo.")
+        ppo_cfg.validate()
+        recipe = dataclasses.replace(recipe, ppo=ppo_cfg)
+    if env_steps is not None:
+        recipe = dataclasses.replace(recipe, env_steps=int(env_steps))
+    if num_envs is not None:
+        if num_envs <= 0:
+            raise ValueError(f"--num-envs must be > 0, got {num_envs}")
+        recipe = dataclasses.replace(recipe, num_envs=int(num_envs))
+    return recipe
+
+
 def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: float | None = None,
           log_every: int = 10, log=print, num_envs: int | None = None, state_dir: Path | None = None,
           save_every: float = 600.0, ppo_overrides: dict | None = None) -> tuple:
@@ -72,17 +90,7 @@ def train(name: str, seed: int = 0, env_steps: int | None = None, time_budget: f
     state is also saved every `save_every` seconds of training, so a process killed mid-run (a session
     or device call cut off) loses at most that much.
     """
-    recipe = get_recipe(name)
-    if ppo_overrides:  # {"gamma": "0.99"}, as `--ppo gamma=0.99`; the provenance records the result
-        ppo_cfg = apply_overrides(recipe.ppo, ppo_overrides, source="--ppo", prefix="ppo.")
-        ppo_cfg.validate()
-        recipe = dataclasses.replace(recipe, ppo=ppo_cfg)
-    if env_steps is not None:
-        recipe = dataclasses.replace(recipe, env_steps=int(env_steps))
-    if num_envs is not None:
-        if num_envs <= 0:
-            raise ValueError(f"--num-envs must be > 0, got {num_envs}")
-        recipe = dataclasses.replace(recipe, num_envs=int(num_envs))
+    recipe = resolve_recipe(name, env_steps, num_envs, ppo_overrides)
     agent, env = build_agent(recipe, seed)
     per_step = agent.config.num_unrolls * agent.config.unroll_length * recipe.num_envs
 
@@ -195,8 +203,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     ppo_overrides = parse_sets(args.ppo)
     for name in args.names:  # fail on a bad name or PPO key before any training
-        ppo_cfg = apply_overrides(get_recipe(name).ppo, ppo_overrides, source="--ppo", prefix="ppo.")
-        ppo_cfg.validate()
+        resolve_recipe(name, args.steps, args.num_envs, ppo_overrides)
     for name in args.names:
         network, params, prov = train(name, args.seed, args.steps, args.time_budget,
                                       log=lambda m: print(m, flush=True), num_envs=args.num_envs,
