@@ -15,6 +15,15 @@ Orbax writes into a temporary folder and renames it when complete, so a process 
 leaves no `step_*` folder that `latest` would pick (only a `step_*.orbax-checkpoint-tmp*` folder,
 which the next `save` removes).
 
+Replay buffers (`agents.replay.ReplayBuffer` nodes anywhere in the state, with or without leading
+seed/sweep axes) are saved incrementally: each save writes only the ring rows inserted since the
+checkpoint before it, as one `.npy` segment per data leaf under `directory/replay/`, and the
+orbax checkpoint holds the buffers' `pos`/`size` plus a manifest of the segments that rebuild the
+rows (later segments overwrite earlier ones). A 1M-row buffer per learner is thus written once
+over a run, not once per evaluation. Segments are renamed into place before orbax commits the
+checkpoint that names them, so a process killed mid-save leaves the last complete checkpoint
+whole; segments no checkpoint names are removed by the next save.
+
 Test hook: with GUITAR_JAX_TEST_SAVE_DELAY=SECONDS in the environment, every save sleeps that long
 after its arrays are written into the temporary folder and before orbax commits and renames it, so
 that a test can kill the process while a save is under way
@@ -133,7 +142,9 @@ def save(directory: Path, step: int, state) -> Path:
     for stale in path.parent.glob(f"{_PREFIX}*{_TMP}*"):
         shutil.rmtree(stale, ignore_errors=True)
     try:
-        stored = _pack(jax.tree.leaves(jax.device_get(state)))
+        state = jax.device_get(state)
+        _write_ring_segments(path.parent, step, state)  # before the commit that makes them count
+        stored = _pack(jax.tree.leaves(_drop_ring_data(state)))
         with _checkpointer() as ckptr:
             ckptr.save(path, stored)
             ckptr.wait_until_finished()
@@ -145,6 +156,7 @@ def save(directory: Path, step: int, state) -> Path:
             f"cannot write checkpoint {path} ({type(err).__name__}: {err}); nothing of it was kept. "
             f"Last complete checkpoint: {last or 'none'}. Free disk space (or fix the folder's permissions), "
             "then resume the run from that checkpoint (python -m guitar_jax.run --resume RUN_DIR)") from err
+    _prune_ring_segments(path.parent)
     return path
 
 
@@ -209,6 +221,9 @@ def restore(path: Path, template):
     Raises CheckpointError for a folder that is unreadable (missing, truncated or corrupt files)
     or that holds another state (other leaves, shapes or dtypes: a checkpoint of another config).
     """
+    path = Path(path)
+    incremental = bool(_rings(template)) and _manifest_path(path.parent, step_of(path)).is_file()
+    full_template, template = template, (_drop_ring_data(template) if incremental else template)
     with_paths, treedef = jax.tree_util.tree_flatten_with_path(template)
     leaves = [x for _, x in with_paths]
     want = _shapes(leaves)
@@ -248,4 +263,157 @@ def restore(path: Path, template):
             out.append(x.at[...].set(r))
         else:
             out.append(r)
-    return jax.tree.unflatten(treedef, out)
+    restored = jax.tree.unflatten(treedef, out)
+    return _rebuild_rings(path, restored, full_template) if incremental else restored
+
+
+# --- replay buffers, saved incrementally (see the module docstring) -----------------------------
+
+_RING_DIR = "replay"
+
+
+def _is_ring(x) -> bool:
+    return getattr(type(x), "ring_checkpoint", False)
+
+
+def _rings(state) -> dict:
+    """{tree path: ring-buffer node} of `state`."""
+    flat, _ = jax.tree_util.tree_flatten_with_path(state, is_leaf=_is_ring)
+    return {jax.tree_util.keystr(p): x for p, x in flat if _is_ring(x)}
+
+
+def _map_rings(state, fn):
+    """state with every ring-buffer node replaced by fn(path, node)."""
+    def visit(path, x):
+        return fn(jax.tree_util.keystr(path), x) if _is_ring(x) else x
+    return jax.tree_util.tree_map_with_path(visit, state, is_leaf=_is_ring)
+
+
+def _drop_ring_data(state):
+    """state with the rings' data leaves as zero-size arrays: orbax skips them (they are segments)."""
+    return _map_rings(state, lambda _, r: r.replace(data=jax.tree.map(lambda d: np.zeros((0,), d.dtype), r.data)))
+
+
+def _ring_scalar(x, what: str, name: str) -> int:
+    """The one value of a ring's pos/size/inserted, equal over its leading (seed, sweep) axes."""
+    a = np.asarray(x).reshape(-1)
+    if a.size == 0 or np.any(a != a[0]):
+        raise CheckpointError(f"replay buffer {name}: {what} differs across its leading axes ({np.unique(a)[:4]}...); "
+                              "incremental checkpoints need the seeds' buffers to fill in step")
+    return int(a[0])
+
+
+def _manifest_path(directory: Path, step: int) -> Path:
+    return Path(directory) / _RING_DIR / f"manifest-{step:09d}.json"
+
+
+def _previous_manifest(directory: Path, step: int) -> dict | None:
+    """The manifest of the newest complete checkpoint before `step` (None if it has none)."""
+    done = [p for p in Path(directory).glob(f"{_PREFIX}*") if p.is_dir() and p.name[len(_PREFIX):].isdigit()
+            and step_of(p) < step]
+    if not done:
+        return None
+    path = _manifest_path(directory, step_of(max(done, key=step_of)))
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _live_segments(segments: list, capacity: int) -> list:
+    """The segments some row of the rebuilt buffer still comes from (later ones overwrite earlier)."""
+    covered, keep = np.zeros(capacity, bool), []
+    for seg in reversed(segments):
+        _, start, end = seg
+        if not covered[start:end].all():
+            keep.append(seg)
+        covered[start:end] = True
+    return keep[::-1]
+
+
+def _write_ring_segments(directory: Path, step: int, state) -> None:
+    """Segments of the rows each ring got since the previous checkpoint, and this step's manifest."""
+    rings = _rings(state)
+    if not rings:
+        return
+    ring_dir = Path(directory) / _RING_DIR
+    ring_dir.mkdir(parents=True, exist_ok=True)
+    previous = (_previous_manifest(directory, step) or {}).get("rings", {})
+    manifest = {}
+    for n, (name, ring) in enumerate(sorted(rings.items())):
+        axis = np.ndim(ring.pos)
+        leaves = [np.asarray(x) for x in jax.tree.leaves(ring.data)]
+        capacity = leaves[0].shape[axis]
+        pos, inserted = _ring_scalar(ring.pos, "pos", name), _ring_scalar(ring.inserted, "inserted", name)
+        old = previous.get(name)
+        # Rows never written are the zeros the buffer starts with, and the rebuild's too.
+        new_rows = inserted - old["inserted"] if old and old["capacity"] == capacity else min(inserted, capacity)
+        if new_rows >= capacity or new_rows < 0 or not old:
+            spans = [(0, capacity)] if new_rows >= capacity or new_rows < 0 else [(0, new_rows)]
+            segments = []
+        else:
+            start = (pos - new_rows) % capacity
+            spans = [(start, start + new_rows)] if start + new_rows <= capacity else \
+                [(start, capacity), (0, pos)]
+            spans = [(a, b) for a, b in spans if b > a]
+            segments = old["segments"]
+        for a, b in spans:
+            stem = f"ring{n}-{step:09d}-{a:09d}-{b:09d}"
+            for i, leaf in enumerate(leaves):
+                tmp = ring_dir / f"{stem}-{i:03d}.tmp.npy"
+                np.save(tmp, np.take(leaf, np.arange(a, b), axis=axis))
+                os.replace(tmp, ring_dir / f"{stem}-{i:03d}.npy")
+            segments = segments + [[stem, a, b]]
+        manifest[name] = {"capacity": capacity, "leaves": len(leaves), "inserted": inserted,
+                          "segments": _live_segments(segments, capacity)}
+    tmp = _manifest_path(directory, step).with_suffix(".tmp")
+    tmp.write_text(json.dumps({"format": 1, "rings": manifest}))
+    os.replace(tmp, _manifest_path(directory, step))
+
+
+def _prune_ring_segments(directory: Path) -> None:
+    """Removes manifests of checkpoints that do not exist (a killed save) and segments that no
+    complete checkpoint's manifest names."""
+    ring_dir = Path(directory) / _RING_DIR
+    if not ring_dir.is_dir():
+        return
+    steps = {step_of(p) for p in Path(directory).glob(f"{_PREFIX}*") if p.is_dir() and p.name[len(_PREFIX):].isdigit()}
+    named = set()
+    for path in ring_dir.glob("manifest-*.json"):
+        if int(path.stem.split("-")[1]) not in steps:
+            path.unlink(missing_ok=True)
+            continue
+        for ring in json.loads(path.read_text())["rings"].values():
+            named.update(f"{stem}-{i:03d}.npy" for stem, _, _ in ring["segments"] for i in range(ring["leaves"]))
+    for path in ring_dir.glob("*.npy"):
+        if path.name not in named:
+            path.unlink(missing_ok=True)
+
+
+def _rebuild_rings(path: Path, restored, template):
+    """restored (rings without data) with each ring's data rebuilt from the manifest's segments."""
+    manifest = json.loads(_manifest_path(path.parent, step_of(path)).read_text())["rings"]
+    ring_dir = path.parent / _RING_DIR
+
+    def rebuild(name, ring):
+        if name not in manifest:
+            raise CheckpointError(f"checkpoint {path}: its replay manifest has no buffer {name}; "
+                                  "delete that folder to resume from the one before it, or start a new run")
+        entry, axis = manifest[name], np.ndim(ring.pos)
+        want = template_rings[name].data
+        leaves = [np.zeros(np.shape(x), np.asarray(x).dtype) for x in jax.tree.leaves(want)]
+        for stem, a, b in entry["segments"]:
+            for i, leaf in enumerate(leaves):
+                seg_path = ring_dir / f"{stem}-{i:03d}.npy"
+                try:
+                    seg = np.load(seg_path)
+                except (OSError, ValueError) as err:
+                    raise CheckpointError(f"checkpoint {path}: replay segment {seg_path} cannot be read ({err}); "
+                                          "delete that checkpoint folder to resume from the one before it, "
+                                          "or start a new run") from err
+                index = (slice(None),) * axis + (slice(a, b),)
+                if leaf[index].shape != seg.shape:
+                    raise CheckpointError(f"checkpoint {path}: replay segment {seg_path} holds {seg.shape}, the "
+                                          f"run's buffer wants {leaf[index].shape}: a checkpoint of another config")
+                leaf[index] = seg
+        return ring.replace(data=jax.tree.unflatten(jax.tree.structure(want), leaves))
+
+    template_rings = _rings(template)
+    return _map_rings(restored, rebuild)

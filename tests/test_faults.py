@@ -56,7 +56,7 @@ def comparable(run_dir: Path) -> list[dict]:
 
 
 def checkpoints(run_dir: Path) -> list[str]:
-    return sorted(p.name for p in (run_dir / "checkpoints").iterdir())
+    return sorted(p.name for p in (run_dir / "checkpoints").iterdir() if p.name != "replay")  # replay: SAC segments
 
 
 def _subprocess_env(tmp: Path) -> dict:
@@ -400,3 +400,37 @@ def test_sigkill_during_a_checkpoint_save_then_resume_equals_uninterrupted(kille
     assert checkpoints(killed_run.run_dir) == ["step_000000001", "step_000000002", "step_000000003"]
     print(f"killed during the save of step 2 after {killed_run.save_kill_s:.0f} s "
           f"(temporary folder: {at_kill['tmp_files']})")
+
+
+# ------------------------------------------------------------------------------------ SAC replay in checkpoints
+
+SAC_SETS = {"solver": "sac", "num_envs": 16, "disc_every": 1_024, "eval_every": 2_048, "eval_episodes": 8,
+            "disc.batch_size": 256, "bc.steps": 500, "sac.buffer_size": 3_000, "sac.learning_starts": 1_024,
+            "sac.train_freq": 4, "sac.grad_steps": 4, "sac.batch_size": 64, "sac.hidden": "[32, 32]",
+            "seeds": 2, "total_env_steps": 6_144}
+
+
+def test_sac_resume_from_incremental_replay_checkpoints_equals_uninterrupted(tmp_path):
+    """A SAC run (2 seeds, a 3,000-row replay that wraps within the run) stopped after its first
+    evaluation and resumed from a checkpoint whose replay was saved as segments of the rows new
+    since the last save writes the uninterrupted run's metrics; its replay files hold no row twice
+    over what one buffer per seed needs."""
+    from guitar_jax.config import apply_overrides
+
+    cfg = dataclasses.replace(apply_overrides(load_config("mm", "pointmass", "cpu"), SAC_SETS).validate(),
+                              auto_reset="chunks")
+    dirs = {}
+    for name in ("whole", "parts"):
+        dirs[name] = tmp_path / name
+        dirs[name].mkdir()
+        (dirs[name] / "config.json").write_text(cfg.to_json())
+    run_lib.train(cfg, dirs["whole"], progress=False)
+    shutil.copy(dirs["whole"] / "references.json", dirs["parts"])  # the references are not under test here
+    cut = run_lib.train(cfg, dirs["parts"], time_budget=1e-6, progress=False)
+    assert cut["stopped_by"] == "time_budget" and checkpoints(dirs["parts"]) == ["step_000000001"]
+    run_lib.train(cfg, dirs["parts"], progress=False)
+    assert comparable(dirs["parts"]) == comparable(dirs["whole"]) and len(comparable(dirs["whole"])) == 3
+    # Per seed 3,000 rows of obs (pointmass: 4) would be 2 * 3000 * 4 floats; segments of all three
+    # checkpoints together hold at most the rows inserted over the run (6,144 per seed).
+    obs_rows = sum(np.load(p).shape[1] for p in (dirs["whole"] / "checkpoints" / "replay").glob("*-000.npy"))
+    assert 6_000 <= obs_rows <= 6_144  # the rows of all saves: >= one full ring per seed, <= all inserted

@@ -10,6 +10,8 @@ it in place; a host loop calling `jax.jit(step)` should donate the state
 (measured: 3 ms instead of 25 us per 512-row insert into a 1e6-row Ant buffer).
 """
 
+from typing import ClassVar
+
 import chex
 import flax.struct
 import jax
@@ -20,11 +22,17 @@ from guitar_jax.types import Transition
 
 @flax.struct.dataclass
 class ReplayBuffer:
-    """data: Transition with leading axis [capacity]; pos: next row to write; size: rows filled."""
+    """data: Transition with leading axis [capacity]; pos: next row to write; size: rows filled;
+    inserted: rows written in all (int32), which lets checkpoints save only the rows new since the
+    last save (guitar_jax/checkpoint.py, `ring_checkpoint`)."""
 
     data: Transition
     pos: jax.Array
     size: jax.Array
+    inserted: jax.Array
+
+    # checkpoint.py saves nodes of a class with this flag incrementally (data/pos/size/inserted).
+    ring_checkpoint: ClassVar[bool] = True
 
     @property
     def capacity(self) -> int:
@@ -44,7 +52,8 @@ def init(capacity: int, obs_size: int, action_size: int) -> ReplayBuffer:
         next_obs=z(obs_size),
         truncation=z(),
     )
-    return ReplayBuffer(data=data, pos=jnp.zeros((), jnp.int32), size=jnp.zeros((), jnp.int32))
+    zero = jnp.zeros((), jnp.int32)
+    return ReplayBuffer(data=data, pos=zero, size=zero, inserted=zero)
 
 
 def insert(buffer: ReplayBuffer, batch: Transition) -> ReplayBuffer:
@@ -64,7 +73,8 @@ def insert(buffer: ReplayBuffer, batch: Transition) -> ReplayBuffer:
         buffer.data,
         batch,
     )
-    return ReplayBuffer(data=data, pos=(buffer.pos + n) % cap, size=jnp.minimum(buffer.size + n, cap))
+    return ReplayBuffer(data=data, pos=(buffer.pos + n) % cap, size=jnp.minimum(buffer.size + n, cap),
+                        inserted=buffer.inserted + n)
 
 
 def sample(buffer: ReplayBuffer, key: jax.Array, batch_size: int) -> Transition:
