@@ -22,7 +22,7 @@ log = logging.getLogger(__name__)
 @dataclasses.dataclass
 class Experiment:
     """cfg; env: the learner's MjxEnv; expert / offline: Datasets (offline None when unused);
-    resets: the solver's ResetBuffer (None = start states)."""
+    resets: the solver's ResetBuffer, a resets.Rollin (BC roll-in pool), or None (start states)."""
 
     cfg: Config
     env: object
@@ -58,7 +58,8 @@ def build_resets(cfg: Config, env, expert, offline, key):
     sources = {"expert": [expert], "offline": [offline], "mix": [expert, offline]}[cfg.reset]
     if cfg.reset_mode == "bc_rollin":
         network, params = bc_policy(cfg, sources, key)
-        return resets_lib.from_rollin(env, network, params, cfg.rollin_states, key)
+        # A pool the IRL loop redraws every outer iteration (see resets.Rollin).
+        return resets_lib.Rollin(env, network, params, cfg.rollin_states, terminations=cfg.learner_terminations)
     if not _same_model(expert, env) and cfg.reset in ("expert", "mix"):
         raise ConfigError(
             f"{cfg.algo.upper()} resets to expert states, but the expert data '{cfg.expert_data}' was recorded on "

@@ -1,14 +1,18 @@
-"""Reset distributions: `ResetBuffer`s from a dataset's states or from BC roll-ins."""
+"""Reset distributions: `ResetBuffer`s from a dataset's states or from BC roll-ins (`Rollin`)."""
+
+import dataclasses
+from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from guitar_jax.envs.model_check import ModelMismatchError
 from guitar_jax.envs.reset_buffer import ResetBuffer
-from guitar_jax.envs.rollout import rollout
-from guitar_jax.envs.wrapper import TrainEnv
+from guitar_jax.envs.tasks import F32
+from guitar_jax.envs.wrapper import _where_rows
 
-__all__ = ["ModelMismatchError", "ResetBuffer", "from_dataset", "from_rollin"]
+__all__ = ["ModelMismatchError", "ResetBuffer", "Rollin", "from_dataset", "from_rollin"]
 
 
 def from_dataset(dataset, env, *, same_model: bool = True) -> ResetBuffer:
@@ -19,33 +23,64 @@ def from_dataset(dataset, env, *, same_model: bool = True) -> ResetBuffer:
                               (dataset.meta.env, dataset.meta.fingerprint))
 
 
-def from_rollin(env, network, params, num_states: int, key: jax.Array, num_envs: int = 64) -> ResetBuffer:
-    """States of BC roll-ins: the paper's resets without a generative model (appendix F).
+@dataclasses.dataclass(frozen=True)
+class Rollin:
+    """The paper's resets without a generative model (appendix F), as a pool drawn from a key.
 
-    The paper rolls the BC policy for t ~ U{0..H-1} steps from the start distribution at each
-    reset. Rolling `num_envs` BC episodes of H steps from start states and keeping every visited
-    (state, t) gives the same distribution over roll-in states; the buffer only stores states the
-    env itself reached by acting, never one set by hand.
+    The paper, at each reset drawn with probability alpha, rolls the BC policy in from a start
+    state for t ~ U{0..H-1} steps and hands the learner the state with H - t steps left. A pool
+    slot is one such reset: its own t, its own start state, the BC policy's stochastic actions.
+    The IRL loop draws a fresh pool with a fresh key every outer iteration, so the solver's
+    buffer resets are (up to repeats of a slot within an iteration) the paper's fresh roll-ins.
 
-    Args:
-      network, params: the BC policy (deterministic mode is used).
-      num_states: buffer size, drawn uniformly from all visited (state, t).
+    A roll-in that terminates (a fall) at or before step t cannot hand over a live state; its
+    slot resets to its start state with t = 0, and `draw` reports the fraction that did.
+
+    network, params: the BC policy (`network.sample` is used: stochastic, as the paper's rollout).
+    size: pool slots N; one draw costs N * (H - 1) env steps, run as H - 1 steps of N envs.
+    terminations: whether a task termination ends a roll-in (the learner's setting).
     """
-    horizon = env.episode_length
-    venv = TrainEnv(env, num_envs)
 
-    @jax.jit
-    def roll(key):
-        # Record the state the next action is taken from, with its episode step; refresh after
-        # every step: every reset a fresh draw (a no-op but in the pool).
-        _, rec = rollout(venv.step, lambda state, _: (network.mode(params, state.obs), None),
-                         lambda state, action, aux, nxt: (state.pipeline_state.qpos, state.pipeline_state.qvel,
-                                                          state.info["t"], state.info["goal"]),
-                         venv.reset(key), None, length=horizon, carry=venv.refresh)
-        # Explicit sizes: -1 cannot be inferred for the goal of a goal-free env ([H, N, 0]).
-        return jax.tree.map(lambda x: x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:]), rec)
+    env: Any
+    network: Any
+    params: Any
+    size: int
+    terminations: bool = True
 
-    qpos, qvel, t, goal = jax.device_get(roll(key))
-    rows = np.random.default_rng(np.asarray(jax.random.key_data(key)).ravel()[-1].item()).choice(
-        qpos.shape[0], size=min(num_states, qpos.shape[0]), replace=False)
-    return ResetBuffer.create(env, qpos[rows], qvel[rows], t=t[rows], goal=goal[rows])
+    def __post_init__(self):
+        if self.size <= 0:
+            raise ValueError(f"a BC roll-in pool needs size > 0 slots, got {self.size} (Config.rollin_states)")
+
+    def draw(self, key: jax.Array) -> tuple[ResetBuffer, jax.Array]:
+        """(a pool of `size` roll-in resets, [] fraction of slots whose roll-in fell); jittable."""
+        env, size, horizon = self.env, self.size, self.env.episode_length
+        k_t, k_start, k_act = jax.random.split(key, 3)
+        t = jax.random.randint(k_t, (size,), 0, horizon)
+        start = jax.vmap(env.reset)(jax.random.split(k_start, size))
+        snap = lambda s: (s.pipeline_state.qpos, s.pipeline_state.qvel, s.info["goal"])
+
+        def keep_at(k, state, kept):  # each slot keeps the state it reaches after t of its steps
+            return jax.tree.map(lambda new, old: _where_rows(t == k, new, old), snap(state), kept)
+
+        def body(carry, x):
+            state, kept, fell = carry
+            k, k_step = x
+            kept = keep_at(k, state, kept)
+            state = jax.vmap(env.step)(state, self.network.sample(self.params, state.obs, k_step)[0])
+            if self.terminations:  # the state after step k + 1 is terminal: no live hand-over at t >= k + 1
+                fell = fell | ((state.done > 0) & (k + 1 <= t))
+            return (state, kept, fell), None
+
+        steps = jnp.arange(horizon - 1)
+        (state, kept, fell), _ = jax.lax.scan(body, (start, snap(start), jnp.zeros((size,), bool)),
+                                              (steps, jax.random.split(k_act, horizon - 1)))
+        kept = keep_at(horizon - 1, state, kept)
+        qpos, qvel, goal = jax.tree.map(lambda s0, s: _where_rows(fell, s0, s), snap(start), kept)
+        buffer = ResetBuffer(qpos.astype(F32), qvel.astype(F32), jnp.where(fell, 0, t).astype(jnp.int32),
+                             goal.astype(F32), fingerprint=env.fingerprint, env_name=env.name)
+        return buffer, jnp.mean(fell.astype(F32))
+
+
+def from_rollin(env, network, params, num_states: int, key: jax.Array, terminations: bool = True) -> ResetBuffer:
+    """One pool of `num_states` BC roll-in resets (see `Rollin`), drawn once from `key`."""
+    return jax.jit(Rollin(env, network, params, num_states, terminations).draw)(key)[0]

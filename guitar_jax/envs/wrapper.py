@@ -1,5 +1,7 @@
 """`TrainEnv`: batching, episode limits and auto-reset from a reset distribution, in one wrapper."""
 
+import copy
+
 import jax
 import jax.numpy as jnp
 from brax.envs.base import State
@@ -86,6 +88,20 @@ class TrainEnv:
     @property
     def action_size(self) -> int:
         return self.env.action_size
+
+    def with_resets(self, resets: ResetBuffer) -> "TrainEnv":
+        """This env resetting into `resets` instead (a refreshed BC roll-in pool): same model and
+        size, so functions built on either trace to the same program, the buffer being data."""
+        if self.resets is None:
+            raise ValueError("with_resets swaps a reset buffer; build the TrainEnv with one (resets=...) first")
+        shapes = lambda b: [jnp.shape(x) for x in jax.tree.leaves(b)]
+        if shapes(resets) != shapes(self.resets):
+            raise ValueError(f"with_resets needs a buffer of the same size and fields as this env's "
+                             f"({self.resets.size} states), got {resets.size}")
+        resets.check(self.env)
+        swapped = copy.copy(self)
+        swapped.resets = resets
+        return swapped
 
     def _buffer_allowed(self, idx: jax.Array) -> jax.Array:
         """Whether env `idx` may reset from the buffer (not one of the last `learner_envs`)."""

@@ -20,6 +20,9 @@ One outer iteration (`step`):
   3. one discriminator update against expert (s, a), lr decaying over the outer iterations
      (and, with the shift, c = the new f's highest cost on this iteration's learner samples).
 MM, FILTER and GUITAR differ only in `resets` (start states, expert states, offline states).
+With `resets` a `Rollin` (reset_mode bc_rollin) the solver resets into a pool of BC roll-ins
+drawn afresh at the start of every outer iteration (and at init), from a key folded out of the
+state's key: the paper's fresh roll-in per reset, batched.
 """
 
 import dataclasses
@@ -35,7 +38,10 @@ from guitar_jax.policy import PolicyNetwork, PolicyParams, SDEPolicyNetwork
 from guitar_jax.envs.rollout import rollout
 from guitar_jax.envs.wrapper import TrainEnv, backend_auto_reset
 from guitar_jax.irl import discriminator as disc_lib
-from guitar_jax.resets import ResetBuffer
+from guitar_jax.resets import ResetBuffer, Rollin
+
+# fold_in data of the roll-in pool's key: a stream apart from the splits of the state key.
+ROLLIN_STREAM = 0x5EED0042
 
 
 @flax.struct.dataclass
@@ -59,13 +65,16 @@ class IRL(NamedTuple):
     learner_rollout(policy, key) -> discriminator.Batch: the learner episodes of step 2 (the
     discriminator's learner samples, [learner_trajectories * H] (s, a)).
     init comes jitted (it composes with vmap and an outer jit): run eagerly, the MJX reset
-    dispatches op by op, 4x slower than its compile."""
+    dispatches op by op, 4x slower than its compile.
+    reset_pool(state) -> (the solver's reset buffer for step(state), [] fraction of roll-ins that
+    fell): a fresh BC roll-in pool per state with a `Rollin`, else the fixed buffer (or None) and 0."""
 
     init: Callable[[jax.Array], IRLState]
     step: Callable[[IRLState], tuple[IRLState, dict]]
     policy: Callable[[IRLState], PolicyParams]
     network: PolicyNetwork
     learner_rollout: Callable[[PolicyParams, jax.Array], disc_lib.Batch]
+    reset_pool: Callable[[IRLState], tuple[ResetBuffer | None, jax.Array]]
     env_steps_per_iteration: int
     iterations: int
 
@@ -119,8 +128,9 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
       env: the learner's `MjxEnv`.
       expert: expert (s, a): a `guitar_jax.data.Dataset` or a `discriminator.Batch`
         (obs [N, obs], action [N, act]); its model may differ from env's (misspecification).
-      resets: the solver's reset distribution (None = start states only; cfg.alpha is the
-        probability of drawing from it).
+      resets: the solver's reset distribution: a fixed `ResetBuffer`, a `Rollin` (a BC roll-in
+        pool redrawn every outer iteration), or None (start states only); cfg.alpha is the
+        probability of drawing from it.
     """
     expert = _expert_batch(expert)
     if expert.obs.shape[1] != env.observation_size or expert.action.shape[1] != env.action_size:
@@ -133,6 +143,9 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     learner_envs = rollout_learner_envs(cfg, calls, horizon) if cfg.learner_source == "rollout" else 0
     terminations = cfg.learner_terminations
     auto_reset = auto_reset_mode(cfg)
+    rollin = resets if isinstance(resets, Rollin) else None
+    if rollin is not None:  # a buffer of the pool's shapes to build on; every step swaps in a fresh pool
+        resets = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), jax.eval_shape(rollin.draw, jax.random.key(0))[0])
     venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha, learner_envs=learner_envs, terminations=terminations,
                     auto_reset=auto_reset)
     per_iteration = calls * per_call
@@ -147,19 +160,31 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
     # reward_params: f's params, or (params, shift) with cfg.reward_shift (see Config.reward_shift).
     reward_params = (lambda params, shift: (params, shift)) if shifted else (lambda params, shift: params)
     placeholder = reward_params(placeholder, jnp.zeros((), jnp.float32))
-    if cfg.solver == "sac":
-        agent = sac.make(dataclasses.replace(cfg.sac, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder)
-    elif cfg.solver == "td3bc":  # constant learning rates: no schedule horizon to pass
-        agent = td3bc.make(cfg.td3bc, venv, reward_fn, placeholder)
-    else:
-        agent = ppo.make(dataclasses.replace(cfg.ppo, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder,
-                         learner_envs=learner_envs)
+
+    def make_agent(venv: TrainEnv):
+        if cfg.solver == "sac":
+            return sac.make(dataclasses.replace(cfg.sac, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder)
+        if cfg.solver == "td3bc":  # constant learning rates: no schedule horizon to pass
+            return td3bc.make(cfg.td3bc, venv, reward_fn, placeholder)
+        return ppo.make(dataclasses.replace(cfg.ppo, total_env_steps=cfg.total_env_steps), venv, reward_fn, placeholder,
+                        learner_envs=learner_envs)
+
+    agent = make_agent(venv)
+
+    def reset_pool(state_key: jax.Array) -> tuple[ResetBuffer | None, jax.Array]:
+        if rollin is None:
+            return resets, jnp.zeros((), jnp.float32)
+        return rollin.draw(jax.random.fold_in(state_key, ROLLIN_STREAM))
+
+    def solver_on(pool: ResetBuffer | None):
+        """The solver's functions resetting into `pool` (the same functions unless roll-in)."""
+        return agent if rollin is None else make_agent(venv.with_resets(pool))
     learner_env = TrainEnv(env, cfg.learner_trajectories, terminations=terminations, auto_reset=auto_reset)
 
     def init(key: jax.Array) -> IRLState:
         k_solver, k_disc, k_state = jax.random.split(key, 3)
         d = disc_lib.init(dcfg, env.observation_size, env.action_size, k_disc)
-        solver = agent.init(k_solver).replace(reward_params=reward_params(d.params, jnp.zeros((), jnp.float32)))
+        solver = solver_on(reset_pool(key)[0]).init(k_solver).replace(reward_params=reward_params(d.params, jnp.zeros((), jnp.float32)))
         return IRLState(solver=solver, disc=d, key=k_state, iteration=jnp.zeros((), jnp.int32))
 
     # gSDE (SAC's paper preset): the learner behaves as the SAC collector does, one noise matrix
@@ -192,16 +217,18 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         # f is state.disc's (a caller may have swapped it in); the shift stays the last update's.
         shift = state.solver.reward_params[1] if shifted else None
         solver = state.solver.replace(reward_params=reward_params(state.disc.params, shift))
+        pool, fell = reset_pool(state.key)
+        active = solver_on(pool)
         if learner_envs:  # samples [calls, U * T * L, ...] of the PPO batch's learner envs
             def call(s, _):
-                s, metrics, samples = agent.step_with_samples(s)
+                s, metrics, samples = active.step_with_samples(s)
                 return s, (metrics, samples)
 
             solver, (solver_metrics, samples) = jax.lax.scan(call, solver, None, length=calls)
             flat = lambda x: x.reshape((-1, x.shape[-1]))
             learner = disc_lib.Batch(obs=flat(samples.obs), action=flat(samples.action))
         else:
-            solver, solver_metrics = jax.lax.scan(lambda s, _: agent.step(s), solver, None, length=calls)
+            solver, solver_metrics = jax.lax.scan(lambda s, _: active.step(s), solver, None, length=calls)
             learner = learner_rollout(agent.policy(solver), k_learner)
         expert_batch = disc_lib.sample_batch(k_expert, expert, dcfg.batch_size)
         learner_batch = disc_lib.sample_batch(k_sample, learner, dcfg.batch_size)
@@ -210,6 +237,8 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         metrics.update(disc_metrics)
         metrics["train/env_steps"] = solver.env_steps
         metrics["train/iteration"] = state.iteration + 1
+        if rollin is not None:
+            metrics["resets/rollin_fell"] = fell
         shift = None
         if shifted:  # the new f's highest cost on this iteration's learner samples: r = shift - f >= 0 on all of them
             shift = jnp.max(disc_lib.cost(dcfg, d.params, learner))
@@ -219,4 +248,4 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         return new, metrics
 
     return IRL(init=jax.jit(init), step=step, policy=lambda s: agent.policy(s.solver), network=agent.network,
-               learner_rollout=learner_rollout, env_steps_per_iteration=per_iteration, iterations=iterations)
+               learner_rollout=learner_rollout, reset_pool=lambda s: reset_pool(s.key), env_steps_per_iteration=per_iteration, iterations=iterations)
