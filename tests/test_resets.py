@@ -221,7 +221,7 @@ def test_bc_rollin_buffer_on_a_goal_free_env():
     env = gj.make_env("ant")
     network = PolicyNetwork(env.observation_size, env.action_size, (32, 32))
     params = network.init(jax.random.key(0))
-    buf = from_rollin(env, network, params, num_states=64, key=jax.random.key(1), num_envs=2)
+    buf = from_rollin(env, network, params, num_states=64, key=jax.random.key(1))
     assert np.asarray(buf.qpos).shape == (64, env.sys.nq) and np.asarray(buf.qvel).shape == (64, env.sys.nv)
     assert np.asarray(buf.goal).shape == (64, 0)
     t = np.asarray(buf.t)

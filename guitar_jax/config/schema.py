@@ -301,7 +301,10 @@ class Config:
     eval_every: int = field(50_000, "solver env steps between evaluations")
     eval_episodes: int = field(10, "episodes per evaluation")
     reference_episodes: int = field(32, "episodes per policy of the one-off reference returns (random, expert, pi*, BC)")
-    rollin_states: int = field(20_000, "reset-buffer size of BC roll-in states (reset_mode=bc_rollin)")
+    # 64: at least the buffer resets of one cpu-preset iteration (alpha 0.5, disc_every 50k, H 1000:
+    # >= 25), so most of them are distinct roll-ins; a draw costs 64 x (H - 1) BC env steps
+    # (benchmarks/rollin_refresh.py).
+    rollin_states: int = field(64, "BC roll-in pool slots, redrawn every outer iteration (reset_mode=bc_rollin)")
     checkpoint_every: int = field(1, "evaluations between checkpoints")
     disc: DiscriminatorConfig = field(DiscriminatorConfig(), "the discriminator")
     sac: SACConfig = field(SACConfig(), "the SAC solver")
