@@ -65,11 +65,14 @@ def _side_by_side(env, networks: tuple, num_episodes: int, deterministic: bool):
             obs = state.obs.reshape((count, n, -1))
             action = jnp.concatenate([act(networks[i], params[i], obs[i], ks[i]) for i in range(count)])
             state = jax.vmap(env.step)(state, action)
-            ret = ret + alive * state.reward
+            # where, not alive * x: an ended episode's physics goes on, and a body that fell can
+            # diverge to NaN over the steps left (0 * NaN = NaN would spoil the finished return).
+            live = alive > 0
+            ret = ret + jnp.where(live, state.reward, 0.0)
             length = length + alive
-            success = jnp.maximum(success, alive * state.metrics.get("success", jnp.zeros_like(ret)))
+            success = jnp.maximum(success, jnp.where(live, state.metrics.get("success", jnp.zeros_like(ret)), 0.0))
             x_end = jnp.where(alive > 0, state.pipeline_state.qpos[:, 0], x_end)
-            alive = alive * (1.0 - state.done)
+            alive = alive * (state.done == 0)  # a NaN done (diverged physics) ends the episode too
             return (state, alive, ret, length, success, x_end), None
 
         step_keys = jax.vmap(lambda k: jax.random.split(k, horizon), out_axes=1)(k_run)  # [H, P]
