@@ -1,9 +1,9 @@
 """The reference pipeline: stable-baselines3 SAC on gymnasium's native MuJoCo envs, env steps/s.
 
 SB3 SAC with the paper's hyperparameters (configs/presets/paper.toml [sac]: buffer 1e6, batch
-256, gamma 0.98, tau 0.02, train_freq 4, gradient_steps 64, lr 7.3e-4 linear, learning_starts
-10,000) on `num_envs` = 16 envs in a DummyVecEnv (paper.toml's num_envs), so 4 x 16 = 64
-transitions per 64 gradient steps: update-to-data ratio 1. Throughput is counted over
+256, gamma 0.98, tau 0.02, train_freq 64, gradient_steps 64, lr 7.3e-4 linear, learning_starts
+10,000) on paper.toml's `num_envs` = 1 env in a DummyVecEnv, so 64 transitions per 64 gradient
+steps: update-to-data ratio 1 (results before 2026-12-23 used 16 envs x train_freq 4). Throughput is counted over
 `timed_steps` env steps after learning_starts, from the second training call on (the first
 builds torch's kernels), by a callback's clock. gSDE as paper.toml says (`use_sde`; Table 1: "gSDE on"), as our loop's
 SAC in the comparison; SB3's Adam is not optimistic (ours is, ~10% slower on 2 cores). Needs the `bench` extra: pip install -e ".[bench]".

@@ -144,3 +144,45 @@ def test_learner_episodes_hold_the_noise_as_the_collector():
     for start in (0, 16, 32):
         assert misfit(slice(start, start + 16)) < 1e-3 * scale, start
     assert misfit(slice(8, 24)) > 1e-2, "noise did not change at step 16"
+
+
+def _noise_misfit(latent: np.ndarray, resid: np.ndarray) -> float:
+    """Largest residual of the least-squares W with resid = latent @ W: ~0 iff one W made them."""
+    w, *_ = np.linalg.lstsq(latent, resid, rcond=None)
+    return float(np.abs(latent @ w - resid).max())
+
+
+@pytest.mark.slow
+def test_paper_preset_holds_each_noise_matrix_for_sb3s_window():
+    # SB3's SAC with use_sde and sde_sample_freq=-1 redraws the matrix when each rollout starts,
+    # i.e. every train_freq (64, Table 1) steps of its one env. The paper preset's collector must
+    # do the same: the 64 steps of a call fit one W, a 64-step window across two calls does not
+    # (it would, were the matrix kept across calls; a call's own steps would not, were it redrawn
+    # more often; and 16 envs x 4 steps, the old preset, hold it for 4 steps of each env).
+    from guitar_jax.config import load_config
+
+    paper = load_config("guitar", "pointmass", "paper")
+    window, num_envs = paper.sac.train_freq, paper.num_envs
+    assert (window, num_envs) == (64, 1)
+    cfg = dataclasses.replace(paper.sac, hidden=(4,), learning_starts=0, buffer_size=4 * window,
+                              gsde_log_std_init=-1.0)
+    agent = sac.make(cfg, TrainEnv(gj.make_env("pointmass"), num_envs=num_envs))
+    step = jax.jit(agent.step)
+    state = agent.init(jax.random.key(0))
+    latents, resids = [], []
+    for _ in range(2):
+        policy = agent.policy(state)  # the policy that collects this call
+        state, _ = step(state)
+        start = int(state.env_steps) - window
+        obs = np.asarray(state.replay.data.obs[start:start + window])
+        act = np.asarray(state.replay.data.action[start:start + window])
+        latent, mean, _ = agent.network._forward(policy, jnp.asarray(obs))
+        latents.append(np.asarray(latent))
+        resids.append(np.arctanh(np.clip(act, -1 + 1e-6, 1 - 1e-6)) - np.asarray(mean))
+    latent, resid = np.concatenate(latents), np.concatenate(resids)
+    scale = max(1.0, np.abs(resid).max())
+    assert np.abs(resid).max() > 1e-2  # there was exploration noise to fit
+    for start in (0, window):
+        assert _noise_misfit(latent[start:start + window], resid[start:start + window]) < 1e-3 * scale, start
+    half = window // 2
+    assert _noise_misfit(latent[half:half + window], resid[half:half + window]) > 1e-2, "noise kept across calls"

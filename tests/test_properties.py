@@ -216,6 +216,9 @@ def test_paper_preset_is_the_papers_protocol_on_every_locomotion_setting(env):
         assert cfg.solver == "sac" and cfg.sac.actor_uses_updated_critic and cfg.sac.gsde, (env, algo)
         assert not cfg.sac.normalize_observations, (env, algo)
         assert cfg.sac.grad_steps == cfg.sac.train_freq * cfg.num_envs, (env, algo)
+        # SB3 at Table 1's train freq: one env, 64 steps then 64 gradient steps, so gSDE's matrix
+        # is redrawn every 64 env steps (test_gsde checks the collector holds it that long).
+        assert (cfg.num_envs, cfg.sac.train_freq, cfg.sac.grad_steps) == (1, 64, 64), (env, algo)
 
 
 @pytest.mark.parametrize("env", ["antmaze_block", "antmaze_time"])

@@ -24,8 +24,9 @@ pre-update alpha; Polyak averaging of the targets after every gradient step. Unl
 time-limit truncation bootstraps from the true next observation instead of being masked out.
 gSDE (paper Table 1; `gsde=True`, the paper preset): the policy is an `SDEPolicyNetwork` and the
 collector draws one noise matrix per env at the start of every `step` and holds it for its
-`train_freq` env steps (SB3's sde_sample_freq=-1: new noise each rollout); the losses use the
-network's state-dependent Gaussian (see SDEPolicyNetwork).
+`train_freq` env steps (SB3's sde_sample_freq=-1: new noise each rollout); the paper preset's one
+env and train_freq 64 make that SB3's window at Table 1's train frequency, 64 env steps (16 envs x
+4 steps would give 4). The losses use the network's state-dependent Gaussian (see SDEPolicyNetwork).
 """
 
 from typing import Any, Callable, NamedTuple
