@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from guitar_jax import resets as resets_lib
-from guitar_jax.agents import bc
+from guitar_jax.agents import bc, td3bc
 from guitar_jax.config import Config, ConfigError
 from guitar_jax.data import load_named_policy
 from guitar_jax.data.settings import get_datasets
@@ -44,7 +44,13 @@ def _same_model(ds, env) -> bool:
 
 
 def bc_policy(cfg: Config, datasets, key):
-    """BC (maximum likelihood) on the union of the datasets' (s, a): (network, params)."""
+    """BC on the union of the datasets' (s, a): (network, params). cfg.bc.method "likelihood":
+    maximum likelihood of the tanh-Gaussian; "td3bc": TD3+BC (cfg.td3bc) with the Q term zeroed
+    for cfg.bc.steps steps, the paper's maze BC."""
+    if cfg.bc.method == "td3bc":
+        data = jax.tree.map(lambda *x: jnp.concatenate(x), *[d.transitions() for d in datasets])
+        network, params, _ = td3bc.behaviour_clone(cfg.td3bc, data, key, cfg.bc.steps)
+        return network, params
     obs = np.concatenate([d.obs for d in datasets])
     act = np.concatenate([d.action for d in datasets])
     network, params, _ = bc.train(cfg.bc, obs, act, key)

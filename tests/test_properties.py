@@ -411,3 +411,16 @@ def test_share_of_buffer_resets_is_alpha(env, reset_choices, alpha, seed):
     share = from_buffer.mean()
     sigma = math.sqrt(alpha * (1 - alpha) / B_MIX)
     assert abs(share - alpha) <= 5 * sigma + 1e-12, (share, alpha, sigma)  # exact at alpha 0 and 1
+
+
+@pytest.mark.parametrize("env", ["antmaze_block", "antmaze_time", "ant_long_legs", "humanoid_long_thigh", "ant",
+                                 "humanoid", "hopper"])
+def test_paper_preset_bc_baseline_per_setting(env):
+    """The paper's maze BC is "the TD3+BC optimizer for 500,000 steps while zeroing out the
+    component of the actor update that depends on rewards" (appendix E); the locomotion BC stays
+    the 300k-step likelihood BC. The cpu preset keeps the likelihood BC everywhere."""
+    maze = env.startswith("antmaze")
+    for algo in ("bc", "bc_mix", "guitar"):  # guitar: its BC reference return
+        bc = load_config(algo, env, "paper").bc
+        assert (bc.method, bc.steps) == (("td3bc", 500_000) if maze else ("likelihood", 300_000)), (env, algo)
+        assert load_config(algo, env, "cpu").bc.method == "likelihood", (env, algo)

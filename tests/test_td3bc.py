@@ -255,3 +255,65 @@ def test_bad_config_and_input_fail_clearly(setup):
     no_bc = td3bc.make_learning(td3bc.TD3BCConfig(bc_weight=0.0), 6, 2)
     with pytest.raises(ValueError, match="pretrain_bc needs TD3BCConfig.bc_weight > 0"):
         no_bc.pretrain(no_bc.init(jax.random.key(0)), random_data(0, 6, 2), None, jax.random.key(0), 1)
+
+
+class _Rows:
+    """A dataset stand-in for experiment.bc_policy: its rows as a Transition (and obs / action)."""
+
+    def __init__(self, data: Transition):
+        self.data, self.obs, self.action = data, np.asarray(data.obs), np.asarray(data.action)
+
+    def transitions(self) -> Transition:
+        return self.data
+
+
+def test_maze_bc_baseline_is_td3bc_with_the_q_term_zeroed():
+    # The paper's maze BC: TD3+BC's optimizer (the maze solver's config, alpha 2.5) with the Q
+    # term zeroed, for bc.steps steps, through its deterministic actor and data normalisation.
+    from guitar_jax.config import load_config
+    from guitar_jax.experiment import bc_policy
+
+    obs_size, act_size = 5, 2
+    data = random_data(4, obs_size, act_size)
+    steps = td3bc.BC_CHUNK + 100  # two compiled chunks
+    cfg = load_config("bc", "antmaze_block", "paper", {"bc.steps": steps, "td3bc.hidden": [32, 32],
+                                                       "td3bc.batch_size": 64, "td3bc.actor_lr": 1e-3})
+    assert cfg.td3bc.alpha == 2.5 and cfg.bc.method == "td3bc"
+    network, params, metrics = td3bc.behaviour_clone(cfg.td3bc, data, jax.random.key(0), steps)
+    assert isinstance(network, DeterministicPolicyNetwork) and int(metrics["pretrain/steps"]) == steps
+    # lambda = 0: the actor loss is the BC mse alone.
+    assert float(metrics["pretrain/lambda"]) == 0.0
+    np.testing.assert_allclose(metrics["pretrain/actor_loss"], metrics["pretrain/bc_mse"], rtol=1e-6)
+    mse = float(jnp.mean(jnp.square(network.mode(params, data.obs) - data.action)))
+    assert mse < 0.01, mse
+    np.testing.assert_allclose(params.normalizer.mean, jnp.mean(data.obs, 0), rtol=1e-4, atol=1e-4)
+    # experiment.bc_policy (--algo bc, bc_mix, the BC reference) takes this path on the mazes...
+    maze_network, maze_params = bc_policy(cfg, [_Rows(data)], jax.random.key(0))
+    assert maze_network == network
+    for x, y in zip(jax.tree_util.tree_leaves(maze_params), jax.tree_util.tree_leaves(params)):
+        np.testing.assert_array_equal(x, y)
+    # ... and keeps the likelihood BC elsewhere.
+    other = load_config("bc", "ant_long_legs", "paper", {"bc.steps": 10, "bc.hidden": [8]})
+    assert type(bc_policy(other, [_Rows(data)], jax.random.key(0))[0]).__name__ == "PolicyNetwork"
+
+
+def test_actor_step_with_the_q_term_zeroed_is_the_bc_mse_by_hand_and_ignores_the_critics():
+    # One pretraining step on a batch of the whole data (4 rows, drawn with replacement: the
+    # loss is then the mse on the drawn rows, which must equal the mse on every draw we can
+    # recompute): the loss is mean (pi(s) - a)^2 and other critics give the same actor.
+    obs_size, act_size = 3, 1
+    data = random_data(5, obs_size, act_size, n=4)
+    learning = td3bc.make_learning(td3bc.TD3BCConfig(batch_size=4, hidden=(8,), alpha=0.0), obs_size, act_size)
+    a = learning.init(jax.random.key(0))
+    b = a.replace(q=learning.init(jax.random.key(7)).q)
+    pretrain = jax.jit(learning.pretrain, static_argnums=4)
+    out_a, m_a = pretrain(a, data, None, jax.random.key(1), 1)
+    out_b, m_b = pretrain(b, data, None, jax.random.key(1), 1)
+    idx = jax.random.randint(jax.random.split(jax.random.key(1))[0], (4,), 0, 4)  # pretrain's draw
+    fitted = a.policy.replace(normalizer=out_a.policy.normalizer)  # the step normalises by the data first
+    by_hand = jnp.mean(jnp.square(learning.network.mode(fitted, data.obs[idx]) - data.action[idx]))
+    np.testing.assert_allclose(m_a["pretrain/actor_loss"], by_hand, rtol=1e-5)
+    np.testing.assert_allclose(m_b["pretrain/actor_loss"], by_hand, rtol=1e-5)
+    for x, y in zip(jax.tree_util.tree_leaves(out_a.policy.network), jax.tree_util.tree_leaves(out_b.policy.network)):
+        np.testing.assert_array_equal(x, y)
+    assert float(m_a["pretrain/critic_loss"]) != float(m_b["pretrain/critic_loss"])  # the critics did differ

@@ -412,3 +412,33 @@ def make(cfg: TD3BCConfig, env, reward_fn: RewardFn | None = None, reward_params
 
     return Agent(init=jax.jit(init), step=step, pretrain_bc=pretrain_bc, network=network,
                  policy=lambda s: s.learner.policy, learning=learning, config=cfg)
+
+
+# Pretraining steps per compiled call of `behaviour_clone`: `pretrain` gathers all of a call's
+# minibatches at once, 256 rows a step, so 500k steps in one call would hold 128M rows.
+BC_CHUNK = 2_000
+
+
+def behaviour_clone(cfg: TD3BCConfig, data: Transition, key: jax.Array, steps: int
+                    ) -> tuple[DeterministicPolicyNetwork, PolicyParams, dict]:
+    """The paper's maze BC baseline: "the TD3+BC optimizer for `steps` steps while zeroing out the
+    component of the actor update that depends on rewards", on data [N] (e.g. the expert's
+    `Dataset.transitions()`): `pretrain` (actor loss mean (pi(s) - a)^2 through TD3+BC's
+    deterministic actor and its data normalisation; the critics train on the data's rewards
+    beside it and are never read by the actor) in chunks of BC_CHUNK steps.
+
+    Returns:
+      (network, params, metrics): the deterministic actor, its PolicyParams, and the last
+      chunk's means ("pretrain/bc_mse", ...) plus "pretrain/steps".
+    """
+    if not (isinstance(steps, int) and steps > 0):
+        raise ValueError(f"behaviour_clone steps must be a positive int, got {steps!r}")
+    learning = make_learning(dataclasses.replace(cfg, alpha=0.0, bc_weight=1.0), data.obs.shape[-1],
+                             data.action.shape[-1])
+    pretrain = jax.jit(learning.pretrain, static_argnums=4)
+    k_init, key = jax.random.split(key)
+    learner, metrics = learning.init(k_init), {}
+    sizes = [BC_CHUNK] * (steps // BC_CHUNK) + ([steps % BC_CHUNK] if steps % BC_CHUNK else [])
+    for size, k in zip(sizes, jax.random.split(key, len(sizes))):
+        learner, metrics = pretrain(learner, data, None, k, size)
+    return learning.network, learner.policy, {**metrics, "pretrain/steps": learner.pretrain_steps}

@@ -23,6 +23,9 @@ class ConfigError(ValueError):
     """A config value, key, preset or algorithm name is invalid; the message names the fix."""
 
 
+BC_METHODS = ("likelihood", "td3bc")
+
+
 def field(default, help: str):
     """A dataclass field with its `--set` help line."""
     return dataclasses.field(default=default, metadata={"help": help})
@@ -198,9 +201,13 @@ class PPOConfig:
 
 @dataclasses.dataclass(frozen=True)
 class BCConfig:
-    """Behaviour cloning of a tanh-Gaussian policy by maximum likelihood."""
+    """Behaviour cloning: of a tanh-Gaussian policy by maximum likelihood (agents/bc.py), or as the
+    paper's maze BC baseline, TD3+BC's optimizer with the Q term zeroed (agents/td3bc.py)."""
 
-    steps: int = field(300_000, "gradient steps (paper: 300k for the MuJoCo BC baselines)")
+    method: str = field("likelihood", "likelihood: tanh-Gaussian NLL (the MuJoCo BC); td3bc: TD3+BC's deterministic "
+                        "actor and normalisation with the Q term zeroed (the paper's maze BC; batch, lr and widths "
+                        "are td3bc's, the bc keys other than steps unused)")
+    steps: int = field(300_000, "gradient steps (paper: 300k for the MuJoCo BC baselines, 500k TD3+BC steps on the mazes)")
     batch_size: int = field(256, "(s, a) pairs per gradient step, drawn uniformly with replacement")
     lr: float = field(3e-4, "Adam learning rate (constant)")
     hidden: tuple[int, ...] = field((256, 256), "hidden widths of the policy")
@@ -212,6 +219,8 @@ class BCConfig:
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", _hidden(self.hidden, allow_empty=False))
+        if self.method not in BC_METHODS:
+            raise ValueError(f"method '{self.method}' is unknown; valid values: {', '.join(BC_METHODS)}")
         for name in ("steps", "batch_size", "log_every"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value > 0):
