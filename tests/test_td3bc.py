@@ -303,7 +303,7 @@ def test_actor_step_with_the_q_term_zeroed_is_the_bc_mse_by_hand_and_ignores_the
     # recompute): the loss is mean (pi(s) - a)^2 and other critics give the same actor.
     obs_size, act_size = 3, 1
     data = random_data(5, obs_size, act_size, n=4)
-    learning = td3bc.make_learning(td3bc.TD3BCConfig(batch_size=4, hidden=(8,), alpha=0.0), obs_size, act_size)
+    learning = td3bc.make_learning(td3bc.TD3BCConfig(batch_size=4, hidden=(8,)), obs_size, act_size)  # alpha 2.5
     a = learning.init(jax.random.key(0))
     b = a.replace(q=learning.init(jax.random.key(7)).q)
     pretrain = jax.jit(learning.pretrain, static_argnums=4)
