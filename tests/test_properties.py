@@ -216,6 +216,9 @@ def test_paper_preset_is_the_papers_protocol_on_every_locomotion_setting(env):
         assert cfg.solver == "sac" and cfg.sac.actor_uses_updated_critic and cfg.sac.gsde, (env, algo)
         assert not cfg.sac.normalize_observations, (env, algo)
         assert cfg.sac.grad_steps == cfg.sac.train_freq * cfg.num_envs, (env, algo)
+        # SB3 at Table 1's train freq: one env, 64 steps then 64 gradient steps, so gSDE's matrix
+        # is redrawn every 64 env steps (test_gsde checks the collector holds it that long).
+        assert (cfg.num_envs, cfg.sac.train_freq, cfg.sac.grad_steps) == (1, 64, 64), (env, algo)
 
 
 @pytest.mark.parametrize("env", ["antmaze_block", "antmaze_time"])
@@ -408,3 +411,16 @@ def test_share_of_buffer_resets_is_alpha(env, reset_choices, alpha, seed):
     share = from_buffer.mean()
     sigma = math.sqrt(alpha * (1 - alpha) / B_MIX)
     assert abs(share - alpha) <= 5 * sigma + 1e-12, (share, alpha, sigma)  # exact at alpha 0 and 1
+
+
+@pytest.mark.parametrize("env", ["antmaze_block", "antmaze_time", "ant_long_legs", "humanoid_long_thigh", "ant",
+                                 "humanoid", "hopper"])
+def test_paper_preset_bc_baseline_per_setting(env):
+    """The paper's maze BC is "the TD3+BC optimizer for 500,000 steps while zeroing out the
+    component of the actor update that depends on rewards" (appendix E); the locomotion BC stays
+    the 300k-step likelihood BC. The cpu preset keeps the likelihood BC everywhere."""
+    maze = env.startswith("antmaze")
+    for algo in ("bc", "bc_mix", "guitar"):  # guitar: its BC reference return
+        bc = load_config(algo, env, "paper").bc
+        assert (bc.method, bc.steps) == (("td3bc", 500_000) if maze else ("likelihood", 300_000)), (env, algo)
+        assert load_config(algo, env, "cpu").bc.method == "likelihood", (env, algo)
