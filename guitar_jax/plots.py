@@ -38,3 +38,36 @@ def learning_curve(run_dir: Path, references: dict[str, float], title: str) -> P
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def comparison_curves(run_dir: Path, curves: dict, offline: dict, references: dict[str, float], title: str) -> Path:
+    """curves.png of a comparison run: per algorithm the IQM over seeds against env steps with its
+    95% stratified-bootstrap interval (rliable, guitar_jax/stats.py); offline baselines (BC) as
+    horizontal lines with their interval, references as dashed lines.
+
+    curves: {algo: (env steps [P], returns [P, seeds])}; offline: {algo: {"iqm", "iqm_ci95"}}."""
+    from guitar_jax.stats import iqm_curve  # rliable's import is slow; only comparison runs need it
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    for n, (algo, (steps, returns)) in enumerate(curves.items()):
+        point, lo, hi = iqm_curve(np.asarray(returns).T)
+        ax.plot(steps, point, color=f"C{n}", label=f"{algo} (IQM, {returns.shape[1]} seeds)")
+        ax.fill_between(steps, lo, hi, color=f"C{n}", alpha=0.2)
+    for n, (algo, s) in enumerate(offline.items(), start=len(curves)):
+        ax.axhline(s["iqm"], color=f"C{n}", linestyle="-.", label=f"{algo} ({s['iqm']:.0f})")
+        ax.axhspan(*s["iqm_ci95"], color=f"C{n}", alpha=0.1)
+    for name, value in references.items():
+        if name == "bc" or value is None or not np.isfinite(value):
+            continue
+        ax.axhline(value, color="gray", linestyle="--" if name != "random" else ":", linewidth=1,
+                   label=f"{name} ({value:.0f})")
+    ax.set_xlabel("env steps per learner")
+    ax.set_ylabel("ground-truth return")
+    ax.set_title(title, fontsize=9)
+    ax.legend(loc="best", fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(run_dir) / "curves.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -295,7 +295,8 @@ def parse_args(argv):
     p = argparse.ArgumentParser(prog="python -m guitar_jax.run", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", help="learner env (default humanoid_long_thigh); see python -m guitar_jax.envs list")
-    p.add_argument("--algo", help=f"one of {', '.join(ALGOS)} (default guitar)")
+    p.add_argument("--algo", help=f"one of {', '.join(ALGOS)} (default guitar); several, comma-separated "
+                   "(guitar,mm,filter,bc), or all: a comparison run, the IRL ones in one program")
     p.add_argument("--preset", help="cpu (2 cores, ~20 min; the default), gpu (PPO on 4,096 envs, learner samples in the "
                    "PPO batch) or paper (the paper's SAC hyperparameters)")
     p.add_argument("--seeds", type=int, help="seeds, vmapped in one process")
@@ -316,12 +317,18 @@ def parse_args(argv):
     return p.parse_args(argv)
 
 
-def resolve(args) -> tuple[Config, Path]:
+def _cli_overrides(args) -> dict:
+    """--set, --seeds and --steps as config overrides."""
     overrides = parse_sets(args.set)
     if args.seeds is not None:
         overrides["seeds"] = args.seeds
     if args.steps is not None:
         overrides["total_env_steps"] = args.steps
+    return overrides
+
+
+def resolve(args) -> tuple[Config, Path]:
+    overrides = _cli_overrides(args)
     if args.resume is not None:
         saved_path = args.resume / "config.json"
         if not saved_path.is_file():
@@ -391,6 +398,22 @@ def main(argv=None) -> int:
     try:
         if args.time_budget is not None and not args.time_budget > 0:
             raise ConfigError(f"--time-budget must be a positive number of seconds, got {args.time_budget}")
+        from guitar_jax import compare  # imports run.py's helpers: imported here, not at the top
+
+        if compare.is_comparison(args):
+            cfgs, run_dir = compare.resolve(args, _cli_overrides(args))
+            if args.print_config:
+                print(json.dumps({a: c.to_dict() for a, c in cfgs.items()}, indent=2))
+                return 0
+            if run_dir is None:
+                run_dir = made = compare.new_comparison_dir(args.out, cfgs)
+                (run_dir / "config.json").write_text(next(iter(cfgs.values())).to_json())
+            _enable_compile_cache()
+            print(f"run folder: {run_dir}", flush=True)
+            summary = compare.train(cfgs, run_dir, time_budget=args.time_budget, progress=not args.no_progress,
+                                    logger=args.logger)
+            print((run_dir / "summary.md").read_text())
+            return _report_stop(summary, run_dir)
         cfg, run_dir = resolve(args)
         if args.print_config:
             print(cfg.to_json())
@@ -422,6 +445,10 @@ def main(argv=None) -> int:
         discard_unstarted()
         raise
     print(json.dumps(summary, indent=2))
+    return _report_stop(summary, run_dir)
+
+
+def _report_stop(summary: dict, run_dir: Path) -> int:
     if summary.get("stopped_by") == "time_budget":
         print(f"stopped at the time budget after {summary['env_steps']:,} of {summary['planned_env_steps']:,} env "
               f"steps per seed; continue with: python -m guitar_jax.run --resume {run_dir}", file=sys.stderr)

@@ -17,14 +17,14 @@ LEVELS = [
     ("leaf", ["guitar_jax.config", "guitar_jax.paths", "guitar_jax.types", "guitar_jax.version", "guitar_jax.nets",
               "guitar_jax.optim", "guitar_jax.policy", "guitar_jax.checkpoint", "guitar_jax.plots", "guitar_jax.run_log",
               "guitar_jax.brax_compat", "guitar_jax._quiet_import", "guitar_jax._xla_flags",
-              "guitar_jax.experts.recipes"]),
+              "guitar_jax.experts.recipes", "guitar_jax.stats"]),
     ("envs", ["guitar_jax.envs"]),
     ("data", ["guitar_jax.data"]),
     ("resets", ["guitar_jax.resets"]),
     ("agents", ["guitar_jax.agents", "guitar_jax.evaluate"]),
     ("irl", ["guitar_jax.irl", "guitar_jax.experts"]),
     ("experiment", ["guitar_jax.experiment"]),
-    ("run", ["guitar_jax.run"]),
+    ("run", ["guitar_jax.run", "guitar_jax.compare"]),
     ("face", ["guitar_jax"]),
 ]
 

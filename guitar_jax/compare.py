@@ -1,0 +1,269 @@
+"""A comparison run: several algorithms x seeds on one setting, the IRL ones in one jitted program.
+
+    python -m guitar_jax.run --env ant_long_legs --algo guitar,mm,filter,bc,bc_mix --seeds 5
+    python -m guitar_jax.run --env ant_long_legs --algo all --seeds 5      # every algorithm
+
+MM, FILTER and GUITAR differ only in their reset distribution, so their (algorithm, seed) pairs
+are the members of one `irl.make_sweep` program, vmapped and split over the visible devices;
+member (algorithm, seed i) gets the keys the same pair gets run alone (`run.train`).
+BC(pi_E) and BC(pi_E + pi_B) train offline. An algorithm that cannot run on the setting (FILTER
+under a body change) is reported with its reason, not run.
+
+Run folder: config.json (the sweep's config, the first IRL algorithm's), comparison.json (the
+algorithms and those not applicable, with why), references.json, ALGO/metrics.jsonl per algorithm,
+checkpoints/ (the members' learner states; reset buffers are rebuilt from the config on resume),
+curves.png (IQM and 95% stratified-bootstrap interval over seeds per algorithm, rliable),
+summary.json and summary.md (one table).
+"""
+
+import dataclasses
+import datetime
+import json
+import logging
+import math
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from tqdm.auto import tqdm
+
+from guitar_jax import checkpoint, irl
+from guitar_jax.irl import sweep as sweep_lib
+from guitar_jax.config import ALGOS, Config, ConfigError, config_from_dict, diff, load_config
+from guitar_jax.evaluate import make_evaluator, standard_error
+from guitar_jax.experiment import reference_returns, setup
+from guitar_jax.plots import comparison_curves
+from guitar_jax.resets import Rollin
+from guitar_jax.run import _host, _summarise, check_finite, check_references, run_bc
+from guitar_jax.run_log import RunLog
+from guitar_jax.stats import iqm_interval
+
+log = logging.getLogger("guitar_jax.run")
+
+BC_ALGOS = ("bc", "bc_mix")
+# What the algorithms' own config files (configs/algos/*.toml) set: the members may differ in these only.
+MEMBER_KEYS = {"algo", "reset", "alpha", "reset_mode"}
+
+
+def parse_algos(text: str) -> list[str]:
+    """"guitar,mm" -> ["guitar", "mm"]; "all" -> every algorithm. Raises ConfigError naming a bad one."""
+    names = list(ALGOS) if text.strip() == "all" else [a.strip() for a in text.split(",") if a.strip()]
+    bad = [a for a in names if a not in ALGOS]
+    if bad or not names:
+        raise ConfigError(f"--algo {text!r}: unknown algorithm(s) {', '.join(bad) or '(none given)'}; valid: "
+                          f"{', '.join(ALGOS)}, a comma-separated list of them, or all")
+    return list(dict.fromkeys(names))
+
+
+def configs_for(algos: list[str], env: str, preset: str, overrides: dict) -> dict[str, Config]:
+    """One config per algorithm; the IRL ones must differ only in their reset distribution."""
+    cfgs = {a: sweep_lib.sweep_config(load_config(a, env, preset, overrides)) for a in algos}
+    learners = [a for a in algos if a not in BC_ALGOS]
+    for a in learners[1:]:
+        other = set(diff(cfgs[learners[0]], cfgs[a])) - MEMBER_KEYS
+        if other:
+            raise ConfigError(f"--algo {learners[0]},{a}: their configs differ in {', '.join(sorted(other))} (not just "
+                              f"the reset distribution), so they cannot share one program; run them one by one")
+    return cfgs
+
+
+def is_comparison(args) -> bool:
+    """Whether the CLI's arguments ask for a comparison run (or resume one)."""
+    if args.resume is not None:
+        return (Path(args.resume) / "comparison.json").is_file()
+    return bool(args.algo) and ("," in args.algo or args.algo.strip() == "all")
+
+
+def resolve(args, overrides: dict) -> tuple[dict[str, Config], Path | None]:
+    """({algo: Config}, the run folder to resume or None) of the CLI's arguments."""
+    if args.resume is None:
+        return configs_for(parse_algos(args.algo), args.env or "humanoid_long_thigh", args.preset or "cpu",
+                           overrides), None
+    if overrides or args.algo or args.env or args.preset:
+        raise ConfigError(f"--resume {args.resume}: a comparison run resumes with its own configs; drop --algo, --env, "
+                          "--preset, --seeds, --steps and --set")
+    saved = json.loads((Path(args.resume) / "comparison.json").read_text())
+    return {a: config_from_dict(c, source=f"{args.resume}/comparison.json") for a, c in saved["configs"].items()}, \
+        Path(args.resume)
+
+
+def new_comparison_dir(out: Path, cfgs: dict[str, Config]) -> Path:
+    """out/<date>-<env>-compare-s<seed>[-n], holding comparison.json with every algorithm's config."""
+    cfg = next(iter(cfgs.values()))
+    stem = f"{datetime.date.today().isoformat()}-{cfg.env}-compare-s{cfg.seed}"
+    path, n = Path(out) / stem, 1
+    try:
+        while path.exists():
+            n += 1
+            path = Path(out) / f"{stem}-{n}"
+        path.mkdir(parents=True)
+    except OSError as err:
+        raise ConfigError(f"--out {out}: cannot create the run folder {path} ({err.strerror or err}); "
+                          f"choose a writable folder with --out") from err
+    (path / "comparison.json").write_text(json.dumps({"algos": list(cfgs), "not_applicable": {},
+                                                      "configs": {a: c.to_dict() for a, c in cfgs.items()}}, indent=2))
+    return path
+
+
+def _experiments(cfgs: dict[str, Config]) -> tuple[dict, dict]:
+    """({algo: Experiment} of the algorithms that can run, {algo: reason} of those that cannot)."""
+    runs, skipped = {}, {}
+    for algo, cfg in cfgs.items():
+        try:  # the key run.train's program gives setup, so each member's reset buffer is its solo run's
+            exp = setup(cfg, jax.random.split(jax.random.key(cfg.seed), 4)[0])
+        except ConfigError as err:
+            skipped[algo] = str(err)
+            log.info("%s is not applicable on %s: %s", algo, cfg.env, err)
+            continue
+        if isinstance(exp.resets, Rollin):
+            raise ConfigError(f"{algo} on {cfg.env} resets into BC roll-ins (reset_mode=bc_rollin), a pool each outer "
+                              f"iteration redraws, which a comparison program cannot hold yet; run it alone "
+                              f"(--algo {algo}) or pass --set reset_mode=state")
+        runs[algo] = exp
+    return runs, skipped
+
+
+def _stats(returns) -> dict:
+    returns = [float(r) for r in returns]
+    point, lo, hi = iqm_interval(returns)
+    return {"returns": returns, "mean": float(np.mean(returns)), "se": standard_error(returns),
+            "iqm": point, "iqm_ci95": [lo, hi]}
+
+
+def train(cfgs: dict[str, Config], run_dir: Path, *, time_budget: float | None = None, progress: bool = True,
+          logger: str = "jsonl") -> dict:
+    """Runs (or resumes) the comparison of `cfgs` ({algo: Config}) in run_dir; returns the summary."""
+    t_start = time.time()
+    runs, skipped = _experiments(cfgs)
+    learners = [a for a in runs if a not in BC_ALGOS]
+    base = cfgs[learners[0]] if learners else next(iter(cfgs.values()))
+    seeds = base.seeds
+    _, k_ref, k_init, k_eval = jax.random.split(jax.random.key(base.seed), 4)
+    first = runs[learners[0]] if learners else next(iter(runs.values()))
+    record = json.loads((run_dir / "comparison.json").read_text())
+    (run_dir / "comparison.json").write_text(json.dumps({**record, "not_applicable": skipped}, indent=2))
+    ref_path = run_dir / "references.json"
+    if ref_path.exists():
+        references = json.loads(ref_path.read_text())
+    else:
+        references = reference_returns(first, k_ref, with_bc=True)
+        check_references(references, base)
+        ref_path.write_text(json.dumps(references, indent=2))
+
+    finals, curves = {}, {}
+    for algo in (a for a in runs if a in BC_ALGOS):
+        (run_dir / algo).mkdir(exist_ok=True)
+        bc_log = RunLog(run_dir / algo, logger)
+        (run_dir / algo / "metrics.jsonl").unlink(missing_ok=True)
+        finals[algo] = _stats(run_bc(cfgs[algo], runs[algo], bc_log, k_init)["eval/returns"])
+        bc_log.close()
+
+    stopped_by, planned, env_steps = "steps", 0, 0
+    if learners:
+        stopped_by, planned, env_steps, curves, last = _train_learners(
+            base, learners, runs, run_dir, k_init, k_eval, t_start, time_budget, progress, logger)
+        finals.update({a: _stats(last[a]) for a in learners if last.get(a) is not None})
+    comparison_curves(run_dir, curves, {a: finals[a] for a in finals if a in BC_ALGOS}, references,
+                      f"{', '.join(runs)} on {base.env} ({base.preset} preset, {seeds} seeds)")
+    summary = {"env": base.env, "preset": base.preset, "solver": base.solver, "seeds": seeds,
+               "finished": stopped_by == "steps", "stopped_by": stopped_by, "env_steps": env_steps,
+               "planned_env_steps": planned, "algorithms": finals, "not_applicable": skipped,
+               "references": references, "wall_clock_s": time.time() - t_start,
+               "devices": [d.device_kind for d in jax.devices()]}
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    (run_dir / "summary.md").write_text(summary_table(summary))
+    return summary
+
+
+def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time_budget, progress, logger):
+    """The IRL algorithms' members in one sweep program: evaluation periods, checkpoints, metrics."""
+    seeds = base.seeds
+    distributions = {a: (runs[a].resets, float(runs[a].cfg.alpha) if runs[a].resets is not None else 0.0)
+                     for a in learners}
+    members = sweep_lib.grid(distributions, jax.random.split(k_init, seeds))
+    first = runs[learners[0]]
+    sweep = irl.make_sweep(base, first.env, first.expert, members.resets, members.alphas)
+    per_eval = max(1, min(round(base.eval_every / sweep.env_steps_per_iteration), sweep.iterations))
+    n_evals = max(1, math.ceil(sweep.iterations / per_eval))
+    per_period = per_eval * sweep.env_steps_per_iteration
+    devices = jax.devices() if sweep.members % len(jax.devices()) == 0 else jax.devices()[:1]
+    states = sweep_lib.init_sharded(sweep, members.keys, devices)
+    chunk = jax.jit(lambda s: jax.lax.scan(lambda c, _: sweep.step(c), s, None, length=per_eval))
+    evaluator = jax.jit(jax.vmap(make_evaluator(first.env, sweep.network, base.eval_episodes)))
+    rows = {a: [i for i, (name, _) in enumerate(members.labels) if name == a] for a in learners}
+    logs = {}
+    for a in learners:
+        (run_dir / a).mkdir(exist_ok=True)
+        logs[a] = RunLog(run_dir / a, logger)
+
+    ckpt_dir = run_dir / "checkpoints"
+    latest = checkpoint.latest(ckpt_dir) if ckpt_dir.exists() else None
+    done, last, curves = 0, {}, {a: ([], []) for a in learners}
+    if latest is not None:  # the learner states only: the reset buffers are the config's, rebuilt above
+        done = checkpoint.step_of(latest)
+        states = states.replace(irl=checkpoint.restore(latest, states.irl))
+        states = sweep_lib.shard_sweep(states, devices)
+        for a in learners:
+            kept = (run_dir / a / "metrics.jsonl").read_text().splitlines()[:done]
+            (run_dir / a / "metrics.jsonl").write_text("".join(line + "\n" for line in kept))
+            for row in map(json.loads, kept):
+                curves[a][0].append(row["train/env_steps"])
+                curves[a][1].append(row["eval/returns"])
+                last[a] = row["eval/returns"]
+    log.info("training %d learners (%s x %d seeds) in one program on %d device(s): %s env steps each in %d "
+             "evaluation periods%s", sweep.members, ", ".join(learners), seeds, len(devices),
+             f"{n_evals * per_period:,}", n_evals, f" ({done} done)" if done else "")
+    bar = tqdm(total=n_evals * per_period, initial=done * per_period, unit="step", unit_scale=True,
+               disable=not progress, dynamic_ncols=True, desc=f"{'+'.join(learners)} {base.env}")
+    stopped_by = "steps"
+    for i in range(done, n_evals):
+        t0 = time.time()
+        states, metrics = chunk(states)
+        policies = sweep.policy(states)
+        check_finite(metrics, (policies, states.irl.disc.params), i * per_eval, ckpt_dir)
+        eval_keys = jnp.concatenate([jax.random.split(jax.random.fold_in(k_eval, i), seeds)] * len(learners))
+        ev = jax.device_get(evaluator(policies, eval_keys))
+        elapsed = time.time() - t0
+        steps = int(np.asarray(states.irl.solver.env_steps)[0])
+        for a, idx in rows.items():
+            row = _summarise({k: np.asarray(v)[:, idx] for k, v in metrics.items()})
+            returns = np.asarray(ev["eval/return"])[idx]
+            row.update({"train/env_steps": steps, "eval/return": float(np.mean(returns)), "eval/returns": _host(returns),
+                        "eval/success": float(np.mean(np.asarray(ev["eval/success"])[idx])), "time/chunk_s": elapsed,
+                        "time/wall_s": time.time() - t_start,
+                        "time/env_steps_per_s": per_period * sweep.members / elapsed})
+            logs[a].write(row)
+            curves[a][0].append(steps)
+            curves[a][1].append(row["eval/returns"])
+            last[a] = row["eval/returns"]
+        out_of_time = time_budget is not None and i + 1 < n_evals and time.time() - t_start + elapsed > time_budget
+        if (i + 1) % base.checkpoint_every == 0 or i + 1 == n_evals or out_of_time:
+            checkpoint.save(ckpt_dir, i + 1, states.irl)
+        bar.update(per_period)
+        bar.set_postfix({a: f"{np.mean(last[a]):.1f}" for a in learners})
+        if out_of_time:
+            stopped_by = "time_budget"
+            break
+    bar.close()
+    for a in learners:
+        logs[a].close()
+    curves = {a: (np.asarray(s), np.asarray(r, np.float64).reshape(len(s), -1)) for a, (s, r) in curves.items() if s}
+    return stopped_by, n_evals * per_period, (curves[learners[0]][0][-1] if curves else 0), curves, last
+
+
+def summary_table(summary: dict) -> str:
+    """summary.md: one row per algorithm, final ground-truth return over seeds."""
+    refs = summary["references"]
+    lines = [f"# {summary['env']}: {summary['preset']} preset, {summary['seeds']} seeds, "
+             f"{summary['env_steps']:,} env steps per learner{'' if summary['finished'] else ' (stopped early)'}", "",
+             "| algorithm | IQM [95% CI] | mean +- s.e. | per seed |", "| --- | --- | --- | --- |"]
+    for algo, s in summary["algorithms"].items():
+        lo, hi = s["iqm_ci95"]
+        lines.append(f"| {algo} | {s['iqm']:.1f} [{lo:.1f}, {hi:.1f}] | {s['mean']:.1f} +- {s['se']:.1f} | "
+                     f"{', '.join(f'{r:.0f}' for r in s['returns'])} |")
+    for algo, why in summary["not_applicable"].items():
+        lines.append(f"| {algo} | not applicable | {why.split(':')[0]} | |")
+    shown = ", ".join(f"{k} {v:.1f}" for k, v in refs.items() if v is not None)
+    return "\n".join(lines + ["", f"References (ground-truth return on the learner env): {shown}.", ""])
