@@ -14,6 +14,8 @@ class ResetBuffer:
     """States to reset into, all on the device.
 
     qpos: [N, nq]; qvel: [N, nv]; t: [N] int32 episode step of each state; goal: [N, goal].
+    n: [] int32 valid rows (the first n; the rest is padding, never drawn): buffers padded to one
+      N (`pad`, `stack`) are data of one shape, so one compiled program runs any of them.
     fingerprint / env_name: the model the states were recorded on (checked by `TrainEnv`).
     """
 
@@ -21,6 +23,7 @@ class ResetBuffer:
     qvel: jax.Array
     t: jax.Array
     goal: jax.Array
+    n: jax.Array | None = None  # None: all N rows valid
     fingerprint: str = flax.struct.field(pytree_node=False, default="")
     env_name: str = flax.struct.field(pytree_node=False, default="")
 
@@ -28,10 +31,36 @@ class ResetBuffer:
     def size(self) -> int:
         return self.qpos.shape[0]
 
+    @property
+    def valid(self) -> jax.Array | int:
+        """The number of valid rows: n, or N when unpadded."""
+        return self.size if self.n is None else self.n
+
     def sample(self, key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
-        """One uniformly drawn (qpos [nq], qvel [nv], t [], goal [goal])."""
-        i = jax.random.randint(key, (), 0, self.size)
+        """One (qpos [nq], qvel [nv], t [], goal [goal]) drawn uniformly from the valid rows.
+        randint draws the same index for n = N as an array as for the int N (checked in test_sweep)."""
+        i = jax.random.randint(key, (), 0, self.valid)
         return self.qpos[i], self.qvel[i], self.t[i], self.goal[i]
+
+    def pad(self, size: int) -> "ResetBuffer":
+        """The buffer with `size` rows: the valid ones, then copies of row 0 (never drawn)."""
+        extra = size - self.size
+        if extra < 0:
+            raise ValueError(f"cannot pad a reset buffer of {self.size} rows to {size}; pad to >= {self.size}")
+        grow = lambda x: jnp.concatenate([x, jnp.broadcast_to(x[:1], (extra,) + x.shape[1:])])
+        return self.replace(qpos=grow(self.qpos), qvel=grow(self.qvel), t=grow(self.t), goal=grow(self.goal),
+                            n=jnp.asarray(self.valid, jnp.int32))
+
+    @classmethod
+    def stack(cls, buffers: list["ResetBuffer"]) -> "ResetBuffer":
+        """Buffers of one model padded to the largest and stacked: leaves [M, N, ...], n [M]."""
+        models = {(b.fingerprint, b.qpos.shape[1:], b.qvel.shape[1:], b.goal.shape[1:]) for b in buffers}
+        if len(models) != 1:
+            raise ModelMismatchError(f"cannot stack reset buffers of different models or sizes: "
+                                     f"{sorted({(b.env_name, b.fingerprint) for b in buffers})}")
+        size = max(b.size for b in buffers)
+        same_name = [b.pad(size).replace(env_name=buffers[0].env_name) for b in buffers]  # static fields must agree
+        return jax.tree.map(lambda *xs: jnp.stack(xs), *same_name)
 
     def check(self, env) -> None:
         check_model("reset buffer", self.env_name, self.fingerprint, env, nq=self.qpos.shape[1], nv=self.qvel.shape[1])
@@ -59,6 +88,8 @@ class ResetBuffer:
 
     def concat(self, other: "ResetBuffer") -> "ResetBuffer":
         """The union of two buffers of the same model (e.g. expert + offline states)."""
+        if self.n is not None or other.n is not None:
+            raise ValueError("concat joins unpadded buffers; concatenate before padding (pad, stack)")
         if (self.fingerprint, self.qpos.shape[1:]) != (other.fingerprint, other.qpos.shape[1:]):
             raise ModelMismatchError(f"cannot mix reset buffers of '{self.env_name}' ({self.fingerprint}) and "
                                      f"'{other.env_name}' ({other.fingerprint})")

@@ -14,7 +14,7 @@ class TrainEnv:
     """B copies of an `MjxEnv`, vmapped, with auto-reset.
 
     When an episode ends (termination, or `t >= episode_length`) the env resets: with probability
-    `alpha` to a uniformly drawn `ResetBuffer` state (episode clock set to its t, so H - t steps
+    `alpha` (a float, or a traced [] array with `resets`: data of a sweep) to a uniformly drawn `ResetBuffer` state (episode clock set to its t, so H - t steps
     remain), else to the env's start distribution. The last `learner_envs` envs always reset to the
     start distribution: their transitions are the IRL loop's learner samples (learner_source
     "rollout"). Every reset is a fresh draw through `jax.vmap(env.reset_to)`, in one of two ways
@@ -58,9 +58,12 @@ class TrainEnv:
             raise ValueError(f"num_envs must be > 0, got {num_envs}")
         if not 0 <= learner_envs <= num_envs:
             raise ValueError(f"learner_envs must lie in [0, num_envs={num_envs}], got {learner_envs}")
-        if not 0.0 <= alpha <= 1.0:
+        traced_alpha = isinstance(alpha, jax.core.Tracer)  # a sweep's per-member alpha (irl/sweep.py)
+        if traced_alpha and resets is None:
+            raise ValueError("a traced alpha needs a ResetBuffer (resets=...); pass resets or a float alpha")
+        if not traced_alpha and not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha (probability of a reset-buffer reset) must lie in [0, 1], got {alpha}")
-        if alpha > 0 and resets is None:
+        if not traced_alpha and alpha > 0 and resets is None:
             raise ValueError(f"alpha={alpha} needs a ResetBuffer (resets=...); pass resets or alpha=0")
         if auto_reset not in self.AUTO_RESETS:
             raise ValueError(f"auto_reset must be one of {', '.join(self.AUTO_RESETS)}, got {auto_reset!r}")
@@ -70,7 +73,9 @@ class TrainEnv:
         self.env = env
         self.num_envs = num_envs
         self.resets = resets
-        self.alpha = float(alpha)
+        self.alpha = alpha if traced_alpha else float(alpha)
+        # Resets draw from the buffer only where they can: a traced alpha may be > 0.
+        self.draws_from_buffer = resets is not None and (traced_alpha or self.alpha > 0)
         self.learner_envs = int(learner_envs)
         self.terminations = bool(terminations)
         self.episode_length = int(episode_length or env.episode_length)
@@ -95,7 +100,7 @@ class TrainEnv:
         k_start, k_pick, k_sample, k_env = jax.random.split(rng, 4)
         qpos, qvel, goal = self.env.sample_start(k_start)
         t = jnp.zeros((), jnp.int32)
-        if self.resets is not None and self.alpha > 0:
+        if self.draws_from_buffer:
             use = (jax.random.uniform(k_pick) < self.alpha) & buffer_allowed
             bq, bv, bt, bg = self.resets.sample(k_sample)
             qpos, qvel = jnp.where(use, bq, qpos), jnp.where(use, bv, qvel)

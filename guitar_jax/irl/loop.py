@@ -112,7 +112,7 @@ def auto_reset_mode(cfg) -> str:
     return "chunks" if cfg.seeds > 1 else backend_auto_reset()
 
 
-def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
+def make(cfg, env, expert, resets: ResetBuffer | None = None, alpha=None) -> IRL:
     """The IRL algorithm of `cfg` (a guitar_jax.config.Config) on the learner env `env`.
 
     Args:
@@ -121,12 +121,14 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None) -> IRL:
         (obs [N, obs], action [N, act]); its model may differ from env's (misspecification).
       resets: the solver's reset distribution (None = start states only; cfg.alpha is the
         probability of drawing from it).
+      alpha: that probability in place of cfg.alpha: a float, or a traced [] array (irl/sweep.py
+        builds each member's step inside its traced function, from the state's buffer and alpha).
     """
     expert = _expert_batch(expert)
     if expert.obs.shape[1] != env.observation_size or expert.action.shape[1] != env.action_size:
         raise ValueError(f"expert data has obs/action sizes {expert.obs.shape[1]}/{expert.action.shape[1]}, "
                          f"env '{env.name}' has {env.observation_size}/{env.action_size}")
-    alpha = cfg.alpha if resets is not None else 0.0
+    alpha = (cfg.alpha if alpha is None else alpha) if resets is not None else 0.0
     per_call = solver_steps_per_call(cfg, cfg.num_envs)
     calls = solver_calls_per_disc_update(cfg)
     horizon = env.episode_length

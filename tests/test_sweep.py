@@ -1,0 +1,155 @@
+"""Sweeps (irl/sweep.py): reset distributions as data, members equal to runs alone, sharding."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import guitar_jax as gj
+from guitar_jax.config import load_config
+from guitar_jax.envs.wrapper import TrainEnv
+from guitar_jax.resets import ModelMismatchError, ResetBuffer
+
+ROOT = Path(__file__).resolve().parents[1]
+# PPO on 64 pointmass envs, one PPO call (2,560 env steps) per discriminator update, two updates.
+SMALL = {"num_envs": 64, "disc_every": 2_560, "total_env_steps": 5_120, "disc.batch_size": 512}
+# float32 reassociation: XLA may fuse and order a batched (vmapped over M = 4 members, or split
+# over 2 devices) reduction otherwise than a batch of 2, which moves sums by ~1e-7 relative; two
+# IRL iterations (PPO's Adam steps and the discriminator's) carry that to at most ~1e-5. A real
+# difference (another reset distribution, another key) moves the metrics by 1e-2 or more.
+RTOL, ATOL = 2e-4, 1e-5
+
+
+def small_config(algo, **extra):
+    return load_config(algo, "pointmass", "cpu", {**SMALL, **extra})
+
+
+@pytest.fixture(scope="module")
+def env():
+    return gj.make_env("pointmass")
+
+
+def rows(env, n, seed=0):
+    rng = np.random.default_rng(seed)
+    return ResetBuffer.create(env, rng.uniform(-1, 1, (n, 2)), rng.uniform(-1, 1, (n, 2)),
+                              t=rng.integers(0, 99, n), goal=rng.uniform(-1, 1, (n, 2)))
+
+
+def test_padded_buffer_draws_as_unpadded_and_never_its_padding(env):
+    buf = rows(env, 7)
+    keys = jax.random.split(jax.random.key(1), 4000)
+    draw = jax.jit(jax.vmap(lambda b, k: b.sample(k)[2], in_axes=(None, 0)))
+    unpadded, padded = draw(buf, keys), draw(buf.pad(32), keys)
+    np.testing.assert_array_equal(unpadded, padded)  # the same rows for the same keys: single runs unchanged
+    assert set(np.asarray(padded)) == set(np.asarray(buf.t))  # all 7 valid rows drawn, no padding row
+    stacked = ResetBuffer.stack([buf, rows(env, 3, seed=1)])
+    assert stacked.qpos.shape == (2, 7, 2) and list(stacked.n) == [7, 3]
+    short = jax.tree.map(lambda x: x[1], stacked)
+    np.testing.assert_array_equal(draw(short, keys), draw(rows(env, 3, seed=1), keys))
+    with pytest.raises(ValueError, match="pad to >= 7"):
+        buf.pad(3)
+    with pytest.raises(ValueError, match="concatenate before padding"):
+        buf.pad(8).concat(buf)
+    with pytest.raises(ModelMismatchError, match="cannot stack"):
+        ResetBuffer.stack([buf, rows(env, 3).replace(fingerprint="another model")])
+
+
+def test_traced_alpha_resets_as_the_float_alpha(env):
+    buf = rows(env, 7)
+    key = jax.random.key(2)
+    as_float = jax.jit(TrainEnv(env, 64, buf, alpha=0.5, auto_reset="chunks").reset)(key)
+    as_data = jax.jit(lambda a, k: TrainEnv(env, 64, buf, alpha=a, auto_reset="chunks").reset(k))(jnp.float32(0.5), key)
+    np.testing.assert_array_equal(as_float.obs, as_data.obs)
+    assert 0 < np.mean(np.isin(np.asarray(as_data.info["t"]), np.asarray(buf.t)[np.asarray(buf.t) > 0])) < 1
+    with pytest.raises(ValueError, match="traced alpha needs a ResetBuffer"):
+        jax.jit(lambda a: TrainEnv(env, 4, None, alpha=a).num_envs)(jnp.float32(0.5))
+
+
+def alone(cfg, env, expert, resets, keys, iterations):
+    """The metrics [iterations, seeds] of one algorithm run as run.py runs seeds > 1: jax.vmap."""
+    algo = gj.irl.make(cfg, env, expert, resets)
+    step = jax.jit(jax.vmap(algo.step))
+    states, out = jax.vmap(algo.init)(keys), []
+    for _ in range(iterations):
+        states, metrics = step(states)
+        out.append(metrics)
+    return jax.device_get(jax.tree.map(lambda *xs: jnp.stack(xs), *out))
+
+
+def swept(cfg, env, expert, distributions, keys, iterations, devices=None):
+    members = gj.irl.sweep.grid(distributions, keys)
+    sweep = gj.irl.make_sweep(cfg, env, expert, members.resets, members.alphas)
+    states = gj.irl.init_sharded(sweep, members.keys, devices)
+    step, out = jax.jit(sweep.step), []
+    for _ in range(iterations):
+        states, metrics = step(states)
+        out.append(metrics)
+    spread = len(states.alpha.sharding.device_set)  # devices the members' states live on after the steps
+    return members.labels, jax.device_get(jax.tree.map(lambda *xs: jnp.stack(xs), *out)), spread
+
+
+@pytest.mark.slow
+def test_each_member_of_a_sweep_equals_its_run_alone(env):
+    """MM + GUITAR x 2 seeds in one program: each (algorithm, seed) gives the metrics of the same
+    algorithm run alone by irl.make (2 seeds vmapped), within float32 reassociation (RTOL)."""
+    from guitar_jax.data import get_dataset
+
+    expert, offline = get_dataset("pointmass_expert"), get_dataset("pointmass_offline")
+    cfg = small_config("guitar", seeds=2)
+    guitar = gj.resets.from_dataset(offline, env)
+    keys = jax.random.split(jax.random.key(0), 2)
+    labels, sweep_metrics, _ = swept(cfg, env, expert, {"mm": (None, 0.0), "guitar": (guitar, cfg.alpha)}, keys, 2)
+    assert labels == [("mm", 0), ("mm", 1), ("guitar", 0), ("guitar", 1)] and cfg.alpha > 0
+    ref = {"mm": alone(small_config("mm", seeds=2), env, expert, None, keys, 2),
+           "guitar": alone(cfg, env, expert, guitar, keys, 2)}
+    assert set(sweep_metrics) == set(ref["mm"])
+    for name in sweep_metrics:
+        for m, (algo, seed) in enumerate(labels):
+            np.testing.assert_allclose(sweep_metrics[name][:, m], ref[algo][name][:, seed], rtol=RTOL, atol=ATOL,
+                                       err_msg=f"{name} of {algo} seed {seed}")
+    # The algorithms do differ (so equality above is not that of identical runs).
+    assert abs(sweep_metrics["disc/loss"][-1, 0] - sweep_metrics["disc/loss"][-1, 2]) > 1e-3
+
+
+DEVICE_SCRIPT = """
+import json, jax, numpy as np, guitar_jax as gj
+jax.config.update("jax_compilation_cache_dir", {cache!r})
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+from test_sweep import small_config, swept
+from guitar_jax.data import get_dataset
+env = gj.make_env("pointmass")
+expert, offline = get_dataset("pointmass_expert"), get_dataset("pointmass_offline")
+cfg = small_config("guitar", seeds=2)
+dists = {{"mm": (None, 0.0), "guitar": (gj.resets.from_dataset(offline, env), cfg.alpha)}}
+keys = jax.random.split(jax.random.key(0), 2)
+out = {{"devices": len(jax.devices())}}
+for label, devices in (("one", jax.devices()[:1]), ("two", jax.devices()[:2])):
+    _, metrics, spread = swept(cfg, env, expert, dists, keys, 2, devices)
+    out[label] = {{k: np.asarray(v).tolist() for k, v in metrics.items()}}
+    out[label + "_spread"] = spread
+print("RESULT" + json.dumps(out))
+"""
+
+
+@pytest.mark.slow
+def test_two_simulated_devices_give_the_metrics_of_one():
+    """The sweep axis sharded over 2 (simulated CPU) devices, the jitted step unchanged: the same
+    metrics as on a mesh of one device, within float32 reassociation."""
+    cache = os.environ.get("GUITAR_JAX_TEST_CACHE", str(ROOT / ".jax_cache"))
+    env = {**os.environ, "XLA_FLAGS": (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"),
+           "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "tests")])}
+    proc = subprocess.run([sys.executable, "-c", DEVICE_SCRIPT.format(cache=cache)], env=env, capture_output=True,
+                          text=True, timeout=1800)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.split("RESULT", 1)[1])
+    assert out["devices"] == 2 and out["one_spread"] == 1 and out["two_spread"] == 2
+    out = {k: v for k, v in out.items() if k in ("one", "two")}
+    assert set(out["one"]) == set(out["two"]) and out["one"]
+    for name in out["one"]:
+        np.testing.assert_allclose(out["two"][name], out["one"][name], rtol=RTOL, atol=ATOL, err_msg=name)
