@@ -2,7 +2,7 @@
 
     python -m benchmarks                 # full CPU suite (about 40 min on 2 cores, warm compile cache)
     python -m benchmarks --quick         # fewer envs, sizes and steps (about 10 min, warm cache)
-    python -m benchmarks --only 1 3      # some rows (numbers or names: env update loop sb3 brax)
+    python -m benchmarks --only 1 3      # some rows (numbers or names: env update loop sb3 brax sweep)
     python -m benchmarks --gpu           # the same rows at large batch (4096+ envs) on a GPU
     python -m benchmarks --gpu --smoke   # tiny sizes on any machine: checks the GPU code path
     python -m benchmarks --gpu --only 5 --peer-algos ppo   # one half of row 5 (on a GPU each half
@@ -20,6 +20,9 @@ Rows:
   5 brax    Brax's sac.train / ppo.train vs our plain SAC / PPO on our Ant env, same env count and UTD,
             and the GUITAR loop vs Brax SAC (brax_peer.py, vs_brax.py), once with the paper preset's SAC
             and once with Brax's SAC settings (Adam, constant lr, no gSDE: guitar_loop.py --brax-solver).
+  6 sweep   a sweep of GUITAR and MM learners in one program (gj.irl.make_sweep) on humanoid_long_thigh with
+            the paper preset's SAC: aggregate and per-learner env steps/s against the number of learners
+            (1, 2, 4 on a CPU, small; 1, 5, 15, 30 with --gpu) and against the visible devices (sweep.py).
 
 Writes benchmarks/results/<machine>-<date>[-quick|-gpu|-smoke][-only-...].json and prints the
 table (row, ours, reference, ratio, goal, command). A row that fails is reported as failed and
@@ -38,7 +41,7 @@ import traceback
 
 import numpy as np
 
-ROW_NAMES = {"1": "env", "2": "update", "3": "loop", "4": "sb3", "5": "brax"}
+ROW_NAMES = {"1": "env", "2": "update", "3": "loop", "4": "sb3", "5": "brax", "6": "sweep"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,6 +66,8 @@ class Profile:
     sb3_learning_starts: int | None = None  # None: paper.toml's 10,000
     peer: dict = dataclasses.field(default_factory=dict)  # brax_peer.PeerSizes overrides
     peer_algos: tuple = ("sac", "ppo")
+    sweep_learners: tuple = (1, 2, 4)  # row 6: learners per program
+    sweep_small: bool = True  # row 6: the CPU departures of benchmarks/sweep.py (CPU_SMALL)
 
 
 # --quick runs a subset of the full suite's rows at the same shapes (so one compile cache serves
@@ -73,6 +78,7 @@ PROFILES = {
     "gpu": Profile("gpu", env_batch=4096, native_threads=os.cpu_count() or 2, ppo_envs=4096,
                    loop_sizes=(256, 1024, 4096, 16384), compare_envs=4096, ppo_loop_sizes=(4096, 8192),
                    ppo_learner_sources=("episodes", "rollout"), sb3_timed_steps=1024,
+                   sweep_learners=(1, 5, 15, 30), sweep_small=False,
                    peer={"sac_envs": 4096, "sac_chunk_calls": 8, "sac_learning_starts": 8192, "sac_buffer": 1_000_000,
                          "ppo_envs": 4096, "ppo_unroll": 5, "ppo_unrolls": 16, "ppo_minibatches": 32,
                          "ppo_chunk_calls": 5, "eval_episodes": 16}),
@@ -87,7 +93,7 @@ def smoke(p: Profile) -> Profile:
     return dataclasses.replace(
         q, name=p.name + "-smoke", native_threads=p.native_threads, update_rounds=1, loop_sizes=(q.compare_envs,),
         ppo_learner_sources=p.ppo_learner_sources,
-        loop_repeats=1, sb3_timed_steps=64, sb3_learning_starts=256)
+        loop_repeats=1, sb3_timed_steps=64, sb3_learning_starts=256, sweep_learners=(1, 2))
 
 
 def _fmt(x, unit=""):
@@ -368,7 +374,34 @@ def row_brax(p: Profile, ctx: dict) -> tuple[dict, list]:
     return res, table
 
 
-ROWS = {"1": row_env, "2": row_update, "3": row_loop, "4": row_sb3, "5": row_brax}
+# --- row 6 ------------------------------------------------------------------------------------
+def row_sweep(p: Profile, ctx: dict) -> tuple[dict, list]:
+    from benchmarks import sweep
+
+    print(f"[6] sweep of learners on {sweep.ENV}, M in {list(p.sweep_learners)}", flush=True)
+    res = sweep.measure(sweep.ENV, p.sweep_learners, small=p.sweep_small, repeats=max(2, p.loop_repeats))
+    size = "small: disc_every 640, 1 learner episode" if p.sweep_small else "paper sizes"
+    flags = " ".join(str(m) for m in p.sweep_learners) + ("" if p.sweep_small else " --no-small")
+    cmd = f"python benchmarks/sweep.py --learners {flags}"
+    one = res["by_learners"][0]
+    table = []
+    for r in res["by_learners"]:
+        table.append(table_row(
+            f"6 sweep, {sweep.ENV}, paper SAC ({size}), {r['learners']} learner(s) in one program",
+            f"{_fmt(r['aggregate_env_steps_per_s'])} env steps/s in all = {_fmt(r['per_learner_env_steps_per_s'])} "
+            f"per learner", f"{_fmt(one['per_learner_env_steps_per_s'])} per learner alone",
+            r["per_learner_env_steps_per_s"] / one["per_learner_env_steps_per_s"], "— (per-learner fraction)", cmd))
+    base = res["by_devices"][0]
+    for r in res["by_devices"]:
+        table.append(table_row(
+            f"6 sweep of {r['learners']} learners over {r['devices']} device(s)",
+            f"{_fmt(r['aggregate_env_steps_per_s'])} env steps/s in all",
+            f"{_fmt(base['aggregate_env_steps_per_s'])} on {base['devices']} device(s)",
+            r["aggregate_env_steps_per_s"] / base["aggregate_env_steps_per_s"], "—", cmd))
+    return res, table
+
+
+ROWS = {"1": row_env, "2": row_update, "3": row_loop, "4": row_sb3, "5": row_brax, "6": row_sweep}
 
 
 def markdown(table: list) -> str:
@@ -385,7 +418,7 @@ def parse(argv=None):
     p = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="fewer envs, sizes and steps (about 10 min on 2 cores)")
-    p.add_argument("--only", nargs="+", metavar="ROW", help="rows to run: 1-5 or env update loop sb3 brax")
+    p.add_argument("--only", nargs="+", metavar="ROW", help="rows to run: 1-6 or env update loop sb3 brax sweep")
     p.add_argument("--gpu", action="store_true", help="large-batch sizes (4096+ envs) for a GPU machine")
     p.add_argument("--smoke", action="store_true", help="tiny sizes: checks the selected profile's code path")
     p.add_argument("--no-write", action="store_true", help="print the table only")

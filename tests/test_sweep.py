@@ -133,6 +133,19 @@ for label, devices in (("one", jax.devices()[:1]), ("two", jax.devices()[:2])):
     _, metrics, spread = swept(cfg, env, expert, dists, keys, 2, devices)
     out[label] = {{k: np.asarray(v).tolist() for k, v in metrics.items()}}
     out[label + "_spread"] = spread
+# shard_sweep (device_put, one host) lays states out as init_sharded does, and refuses an uneven split.
+members = gj.irl.sweep.grid(dists, keys)
+sweep = gj.irl.make_sweep(cfg, env, expert, members.resets, members.alphas)
+moved = gj.irl.shard_sweep(jax.jit(sweep.init)(members.keys), jax.devices()[:2])
+born = gj.irl.init_sharded(sweep, members.keys, jax.devices()[:2])
+raw = lambda x: jax.random.key_data(x) if jax.numpy.issubdtype(x.dtype, jax.dtypes.prng_key) else x
+out["shard_sweep_same"] = all(a.sharding == b.sharding and np.array_equal(raw(a), raw(b))
+                              for a, b in zip(jax.tree.leaves(moved), jax.tree.leaves(born)))
+try:
+    gj.irl.shard_sweep({{"x": np.zeros(3)}}, jax.devices()[:2])
+    out["uneven"] = "accepted"
+except ValueError as err:
+    out["uneven"] = str(err)
 print("RESULT" + json.dumps(out))
 """
 
@@ -149,6 +162,7 @@ def test_two_simulated_devices_give_the_metrics_of_one():
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout.split("RESULT", 1)[1])
     assert out["devices"] == 2 and out["one_spread"] == 1 and out["two_spread"] == 2
+    assert out["shard_sweep_same"] and "cannot be split evenly over 2 devices" in out["uneven"]
     out = {k: v for k, v in out.items() if k in ("one", "two")}
     assert set(out["one"]) == set(out["two"]) and out["one"]
     for name in out["one"]:

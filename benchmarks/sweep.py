@@ -1,0 +1,133 @@
+"""Env steps/s of a sweep (`gj.irl.make_sweep`): learners (algorithm x seed) in one program.
+
+For each number of learners M, one jitted `sweep.step` (one outer IRL iteration of every member,
+vmapped; states donated) is timed after a warm-up call; the median of `repeats` calls counts.
+Aggregate env steps/s = M * env_steps_per_iteration / t, per learner = env_steps_per_iteration / t.
+Members alternate GUITAR (reset buffer, alpha 0.5) and MM (start states), as a figure's sweep.
+A second row times a fixed sweep over 1, 2, 4, ... of the visible devices (sharded, the step
+unchanged); on one device it is the M-learner row itself.
+
+The config is the paper preset on humanoid_long_thigh (SAC, 16 envs, train_freq 4, 64 gradient
+steps per call: UTD 1, gSDE) with sac.learning_starts 0 (every timed call takes its gradient
+steps) and data-free inputs (synthetic expert (s, a), start states at random t as the buffer:
+the loop's speed does not depend on the data's values). Departures, in every profile:
+sac.buffer_size 100,000 (a 1M humanoid replay is ~3 GB a learner; 30 would not fit an H100).
+On a CPU (`--small`, the default there): disc_every 640 (10 solver calls per discriminator update,
+not 156) and learner_trajectories 1 (not 4), so that an iteration of 4 learners takes seconds on
+2 cores; per-learner rates are then not the paper protocol's, only their trend against M is.
+
+    python benchmarks/sweep.py --learners 1 2 4            # CPU (small)
+    python benchmarks/sweep.py --learners 1 5 15 30 --no-small   # one GPU, paper sizes
+    python -m benchmarks --only sweep [--gpu]
+"""
+
+import argparse
+import time
+
+import jax
+import numpy as np
+
+import guitar_jax as gj
+from guitar_jax.config import load_config
+
+try:
+    from benchmarks.common import machine, write_result
+    from benchmarks.env_throughput import reset_buffer
+    from benchmarks.guitar_loop import synthetic_expert
+except ImportError:  # run as a script
+    from common import machine, write_result
+    from env_throughput import reset_buffer
+    from guitar_loop import synthetic_expert
+
+ENV = "humanoid_long_thigh"
+PAPER_SIZES = {"sac.learning_starts": 0, "sac.buffer_size": 100_000}
+CPU_SMALL = {"disc_every": 640, "learner_trajectories": 1}
+
+
+def make_config(env_name: str, small: bool):
+    return load_config("guitar", env=env_name, preset="paper", overrides={**PAPER_SIZES, **(CPU_SMALL if small else {})})
+
+
+def members(learners: int, buffer, alpha: float = 0.5):
+    """GUITAR and MM alternating: (reset buffers, alphas) of `learners` members."""
+    dists = [(buffer, alpha), (None, 0.0)]
+    return [dists[i % 2][0] for i in range(learners)], [dists[i % 2][1] for i in range(learners)]
+
+
+def build(cfg, env, expert, buffer, learners: int, devices) -> dict:
+    resets, alphas = members(learners, buffer)
+    sweep = gj.irl.make_sweep(cfg, env, expert, resets, alphas)
+    t0 = time.perf_counter()
+    states = gj.irl.init_sharded(sweep, jax.random.split(jax.random.key(0), learners), devices)
+    step = jax.jit(sweep.step, donate_argnums=0).lower(states).compile()
+    return {"step": step, "states": states, "compile_s": time.perf_counter() - t0,
+            "env_steps": sweep.env_steps_per_iteration}
+
+
+def time_steps(b: dict, repeats: int) -> list[float]:
+    """Seconds of each call after one warm-up call."""
+    times = []
+    for i in range(repeats + 1):
+        t = time.perf_counter()
+        b["states"], metrics = b["step"](b["states"])
+        jax.block_until_ready(b["states"])
+        if i:
+            times.append(time.perf_counter() - t)
+    b["finite"] = bool(np.all(np.isfinite(np.asarray(metrics["disc/loss"]))))
+    return times
+
+
+def measure_one(cfg, env, expert, buffer, learners: int, devices, repeats: int) -> dict:
+    print(f"[sweep] {learners} learner(s) on {len(devices)} device(s)", flush=True)
+    b = build(cfg, env, expert, buffer, learners, devices)
+    times = time_steps(b, repeats)
+    t = float(np.median(times))
+    return {"learners": learners, "devices": len(devices), "iteration_s": t, "times_s": times,
+            "compile_s": b["compile_s"], "env_steps_per_iteration_per_learner": b["env_steps"],
+            "aggregate_env_steps_per_s": learners * b["env_steps"] / t,
+            "per_learner_env_steps_per_s": b["env_steps"] / t, "finite": b["finite"]}
+
+
+def device_counts() -> list[int]:
+    """1, 2, 4, ... up to the visible device count (and that count itself)."""
+    n, out = len(jax.devices()), []
+    d = 1
+    while d < n:
+        out.append(d)
+        d *= 2
+    return out + [n]
+
+
+def measure(env_name: str = ENV, learners=(1, 2, 4), small: bool = True, repeats: int = 2) -> dict:
+    cfg = make_config(env_name, small)
+    env = gj.make_env(env_name)
+    expert, buffer = synthetic_expert(env), reset_buffer(env)
+    rows = [measure_one(cfg, env, expert, buffer, m, jax.devices()[:1], repeats) for m in learners]
+    fixed = max(learners)
+    by_devices = []
+    for d in device_counts():
+        m = -(-fixed // d) * d  # the sweep rounded up to a multiple of the device count
+        done = [r for r in rows if r["learners"] == m and r["devices"] == d]
+        by_devices.append(done[0] if done else measure_one(cfg, env, expert, buffer, m, jax.devices()[:d], repeats))
+    return {"env": env_name, "small": small, "overrides": {**PAPER_SIZES, **(CPU_SMALL if small else {})},
+            "num_envs": cfg.num_envs, "train_freq": cfg.sac.train_freq, "grad_steps": cfg.sac.grad_steps,
+            "disc_every": cfg.disc_every, "learner_trajectories": cfg.learner_trajectories, "repeats": repeats,
+            "by_learners": rows, "by_devices": by_devices}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", default=ENV)
+    p.add_argument("--learners", type=int, nargs="+", default=None, help="default: 1 2 4 on a CPU, 1 5 15 30 else")
+    p.add_argument("--small", action=argparse.BooleanOptionalAction, default=None,
+                   help="the CPU departures (disc_every 640, learner_trajectories 1); default on a CPU only")
+    p.add_argument("--repeats", type=int, default=2)
+    args = p.parse_args(argv)
+    cpu = jax.default_backend() == "cpu"
+    learners = args.learners or ([1, 2, 4] if cpu else [1, 5, 15, 30])
+    res = measure(args.env, learners, cpu if args.small is None else args.small, args.repeats)
+    print(f"wrote {write_result('sweep', res)} on {machine()}")
+
+
+if __name__ == "__main__":
+    main()
