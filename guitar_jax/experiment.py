@@ -39,10 +39,6 @@ def load_data(cfg: Config):
     return datasets[0], (datasets[1] if needs_offline else None)
 
 
-def _same_model(ds, env) -> bool:
-    return ds.meta.fingerprint == env.fingerprint
-
-
 def bc_policy(cfg: Config, datasets, key):
     """BC (maximum likelihood) on the union of the datasets' (s, a): (network, params)."""
     obs = np.concatenate([d.obs for d in datasets])
@@ -59,18 +55,31 @@ def build_resets(cfg: Config, env, expert, offline, key):
     if cfg.reset_mode == "bc_rollin":
         network, params = bc_policy(cfg, sources, key)
         return resets_lib.from_rollin(env, network, params, cfg.rollin_states, key)
-    if not _same_model(expert, env) and cfg.reset in ("expert", "mix"):
+    if cfg.reset in ("expert", "mix") and not resets_lib.same_body(expert, env):
         raise ConfigError(
             f"{cfg.algo.upper()} resets to expert states, but the expert data '{cfg.expert_data}' was recorded on "
             f"'{expert.meta.env}' (model {expert.meta.fingerprint}), whose body differs from the learner's "
             f"'{env.name}' (model {env.fingerprint}): expert states cannot be reset into another body. "
             f"Use --algo guitar (offline states of a realizable policy on '{env.name}'), --algo mm, or "
             f"--set reset_mode=bc_rollin.")
-    buffers = [resets_lib.from_dataset(d, env) for d in sources]
+    buffers = [_dataset_resets(d, env) for d in sources]
     out = buffers[0]
     for b in buffers[1:]:
         out = out.concat(b)
     return out
+
+
+def _dataset_resets(dataset, env):
+    """A dataset's states as resets for env; states of env's body among other walls lose those inside
+    env's walls (FILTER on antmaze_block: expert states of the top hallway, a wall there)."""
+    if dataset.meta.fingerprint == env.fingerprint:
+        return resets_lib.from_dataset(dataset, env)
+    t0 = time.time()
+    buffer = resets_lib.from_dataset_among_walls(dataset, env)
+    log.info("reset distribution: %s of the %s states of %s (recorded on %s, other walls); %s dropped: inside a "
+             "wall of %s (%.0f s)", f"{buffer.size:,}", f"{len(dataset.qpos):,}", dataset.meta.extra.get("setting", "the data"),
+             dataset.meta.env, f"{buffer.dropped:,}", env.name, time.time() - t0)
+    return buffer
 
 
 def setup(cfg: Config, key) -> Experiment:

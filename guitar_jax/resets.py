@@ -1,14 +1,19 @@
 """Reset distributions: `ResetBuffer`s from a dataset's states or from BC roll-ins."""
 
 import jax
+import mujoco
 import numpy as np
 
+from guitar_jax.envs.build import body_fingerprint, build_model, fingerprint
 from guitar_jax.envs.model_check import ModelMismatchError
 from guitar_jax.envs.reset_buffer import ResetBuffer
 from guitar_jax.envs.rollout import rollout
+from guitar_jax.envs.spec import SpecError, load_spec
+from guitar_jax.envs.walls import inside_new_walls
 from guitar_jax.envs.wrapper import TrainEnv
 
-__all__ = ["ModelMismatchError", "ResetBuffer", "from_dataset", "from_rollin"]
+__all__ = ["ModelMismatchError", "ResetBuffer", "from_dataset", "from_dataset_among_walls", "from_rollin",
+           "recorded_model", "same_body"]
 
 
 def from_dataset(dataset, env, *, same_model: bool = True) -> ResetBuffer:
@@ -17,6 +22,61 @@ def from_dataset(dataset, env, *, same_model: bool = True) -> ResetBuffer:
     return ResetBuffer.create(env, dataset.qpos, dataset.qvel, t=dataset.t, goal=dataset.goal,
                               recorded_on=(env.name, env.fingerprint) if not same_model else
                               (dataset.meta.env, dataset.meta.fingerprint))
+
+
+def recorded_model(dataset) -> mujoco.MjModel:
+    """The model `dataset` was recorded on, rebuilt from its env's spec.
+
+    Raises:
+      ModelMismatchError: the env of that name builds another model today (the data is stale).
+    """
+    model = build_model(load_spec(dataset.meta.env))
+    if fingerprint(model) != dataset.meta.fingerprint:
+        raise ModelMismatchError(
+            f"dataset recorded on env '{dataset.meta.env}' (model {dataset.meta.fingerprint}), which builds model "
+            f"{fingerprint(model)} today: the data is of an older model. Collect it again "
+            f"(python -m guitar_jax.data collect ...).")
+    return model
+
+
+def same_body(dataset, env) -> bool:
+    """Whether `dataset` was recorded on env's robot, among the same walls or others.
+
+    False where its env no longer builds the model it was recorded on: the body cannot be confirmed.
+    """
+    if dataset.meta.fingerprint == env.fingerprint:
+        return True
+    try:
+        recorded = recorded_model(dataset)
+    except (ModelMismatchError, SpecError):
+        return False
+    return body_fingerprint(recorded) == env.body_fingerprint
+
+
+def from_dataset_among_walls(dataset, env) -> ResetBuffer:
+    """The states of `dataset`, recorded on env's body among other maze walls, as a reset buffer for `env`.
+
+    States that would sit inside one of env's walls (walls.inside_new_walls: a wall-colliding geom
+    deeper in env's walls than it was in the recorder's) are dropped; the buffer's `dropped`
+    counts them. The buffer names env's model: its states are checked valid there.
+
+    Raises:
+      ModelMismatchError: the body differs (or the sizes), or every state is inside env's walls.
+    """
+    dataset.check_env(env, same_model=False)
+    recorded = recorded_model(dataset)
+    if body_fingerprint(recorded) != env.body_fingerprint:
+        raise ModelMismatchError(
+            f"dataset recorded on env '{dataset.meta.env}' (body {body_fingerprint(recorded)}) has another body "
+            f"than env '{env.name}' (body {env.body_fingerprint}): only states of the same body move to other walls.")
+    inside = inside_new_walls(recorded, env.mj_model, dataset.qpos)
+    keep = ~inside
+    if not keep.any():
+        raise ModelMismatchError(f"every one of the {len(keep)} states recorded on '{dataset.meta.env}' sits inside "
+                                 f"a wall of '{env.name}': no state to reset into")
+    goal = None if dataset.goal is None else dataset.goal[keep]
+    buffer = ResetBuffer.create(env, dataset.qpos[keep], dataset.qvel[keep], t=dataset.t[keep], goal=goal)
+    return buffer.replace(dropped=int(inside.sum()))
 
 
 def from_rollin(env, network, params, num_states: int, key: jax.Array, num_envs: int = 64) -> ResetBuffer:

@@ -1,4 +1,10 @@
-"""Spec -> `mujoco.MjSpec` edits -> compiled `MjModel`, and the model fingerprint."""
+"""Spec -> `mujoco.MjSpec` edits -> compiled `MjModel`, and the model fingerprints.
+
+A model is a body (the robot: its bodies, joints, actuators and geoms, the floor included) in a
+world (the maze's wall boxes, which `_add_maze` adds to the worldbody under WALL_PREFIX names).
+`fingerprint` hashes both; `body_fingerprint` and `world_fingerprint` hash one each, so states of
+one body can be checked for another world's walls instead of refused (resets.from_dataset_among_walls).
+"""
 
 import hashlib
 import importlib.resources
@@ -13,6 +19,8 @@ from guitar_jax.envs.spec import MazeSpec, SpecError, VariantSpec
 _FLOOR_BIT, _WALL_BIT = 1, 2
 # Ant geoms that collide with maze walls: the torso and the leg/ankle capsules. The feet sit at
 # the capsules' ends, so wall contacts through them would only add pairs (MJX cost) not physics.
+# Name prefix of the maze's wall geoms: what separates a model's world from its body.
+WALL_PREFIX = "wall_"
 _ANT_WALL_GEOMS = ("torso_geom", "left_leg_geom", "right_leg_geom", "back_leg_geom", "rightback_leg_geom",
                    "left_ankle_geom", "right_ankle_geom", "third_ankle_geom", "fourth_ankle_geom")
 
@@ -104,7 +112,7 @@ def _add_maze(spec: mujoco.MjSpec, maze: MazeSpec) -> None:
         x1, y1 = cell_center(maze, i1, j1)
         half = maze.scaling / 2
         spec.worldbody.add_geom(
-            name=f"wall_{n}",
+            name=f"{WALL_PREFIX}{n}",
             type=mujoco.mjtGeom.mjGEOM_BOX,
             pos=[(x0 + x1) / 2, (y0 + y1) / 2, maze.wall_height / 2],
             size=[(x1 - x0) / 2 + half, (y1 - y0) / 2 + half, maze.wall_height / 2],
@@ -168,19 +176,49 @@ FINGERPRINT_FIELDS = (
 )
 
 
-def fingerprint(model: mujoco.MjModel) -> str:
-    """A short hash of the compiled model's kinematic and geometric fields and timestep."""
+def wall_geoms(model: mujoco.MjModel) -> np.ndarray:
+    """Indices of the maze's wall geoms (the world); empty for a model without a maze."""
+    return np.array([i for i in range(model.ngeom) if model.geom(i).name.startswith(WALL_PREFIX)], np.int64)
+
+
+def _digest(counts, timestep, fields) -> str:
+    """A short hash of integer counts, a timestep and (name, array) fields."""
     h = hashlib.sha256()
-    h.update(np.array([model.nq, model.nv, model.nu, model.nbody, model.ngeom], np.int64).tobytes())
-    h.update(np.float32(model.opt.timestep).tobytes())
-    for field in FINGERPRINT_FIELDS:
-        value = np.asarray(getattr(model, field))
+    h.update(np.array(counts, np.int64).tobytes())
+    if timestep is not None:
+        h.update(np.float32(timestep).tobytes())
+    for field, value in fields:
+        value = np.asarray(value)
         # Rounded float32 so that the same model compiled on another machine hashes the same.
         if value.dtype.kind == "f":
             value = np.round(value.astype(np.float64), 6).astype(np.float32)
         h.update(field.encode())
         h.update(np.ascontiguousarray(value).tobytes())
     return h.hexdigest()[:16]
+
+
+def fingerprint(model: mujoco.MjModel) -> str:
+    """A short hash of the compiled model's kinematic and geometric fields and timestep (body and world).
+
+    Dataset cache keys and the recorded-on checks use it: its value must not change for a model.
+    """
+    return _digest([model.nq, model.nv, model.nu, model.nbody, model.ngeom], model.opt.timestep,
+                   [(f, getattr(model, f)) for f in FINGERPRINT_FIELDS])
+
+
+def body_fingerprint(model: mujoco.MjModel) -> str:
+    """`fingerprint` of the model without its wall geoms: equal for the same robot among other walls."""
+    rows = np.setdiff1d(np.arange(model.ngeom), wall_geoms(model))
+    fields = [(f, np.asarray(getattr(model, f))[rows] if f.startswith("geom_") else getattr(model, f))
+              for f in FINGERPRINT_FIELDS]
+    return _digest([model.nq, model.nv, model.nu, model.nbody, rows.size], model.opt.timestep, fields)
+
+
+def world_fingerprint(model: mujoco.MjModel) -> str:
+    """A short hash of the wall geoms alone (the maze's layout); the same for every model without walls."""
+    rows = wall_geoms(model)
+    return _digest([rows.size], None, [(f, np.asarray(getattr(model, f))[rows])
+                                       for f in FINGERPRINT_FIELDS if f.startswith("geom_")])
 
 
 # Fields the compiler derives from geometry (inertiafromgeom), not edited directly.

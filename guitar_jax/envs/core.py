@@ -8,7 +8,7 @@ import mujoco
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from guitar_jax.envs.build import build_model, fingerprint
+from guitar_jax.envs.build import body_fingerprint, build_model, fingerprint, world_fingerprint
 from guitar_jax.envs.spec import load_spec
 from guitar_jax.envs.tasks import F32, make_task
 
@@ -29,6 +29,9 @@ class MjxEnv(Env):
         self.mjx_model = mjx.put_model(self.mj_model)
         self.task = make_task(self.spec, self.mj_model)
         self.fingerprint = fingerprint(self.mj_model)
+        # The robot and the maze's walls apart: states move between worlds of one body (resets.py).
+        self.body_fingerprint = body_fingerprint(self.mj_model)
+        self.world_fingerprint = world_fingerprint(self.mj_model)
         self.n_substeps = self.spec.substeps
         self.episode_length = self.spec.episode_length
         self.nq, self.nv, self.nu = self.mj_model.nq, self.mj_model.nv, self.mj_model.nu

@@ -15,6 +15,8 @@ class ResetBuffer:
 
     qpos: [N, nq]; qvel: [N, nv]; t: [N] int32 episode step of each state; goal: [N, goal].
     fingerprint / env_name: the model the states were recorded on (checked by `TrainEnv`).
+    dropped: states of the source left out as inside the env's walls (states of the same body
+      recorded among other walls, `resets.from_dataset_among_walls`); 0 otherwise.
     """
 
     qpos: jax.Array
@@ -23,6 +25,7 @@ class ResetBuffer:
     goal: jax.Array
     fingerprint: str = flax.struct.field(pytree_node=False, default="")
     env_name: str = flax.struct.field(pytree_node=False, default="")
+    dropped: int = flax.struct.field(pytree_node=False, default=0)
 
     @property
     def size(self) -> int:
@@ -64,4 +67,5 @@ class ResetBuffer:
                                      f"'{other.env_name}' ({other.fingerprint})")
         cat = lambda a, b: jnp.concatenate([a, b])
         return self.replace(qpos=cat(self.qpos, other.qpos), qvel=cat(self.qvel, other.qvel),
-                            t=cat(self.t, other.t), goal=cat(self.goal, other.goal))
+                            t=cat(self.t, other.t), goal=cat(self.goal, other.goal),
+                            dropped=self.dropped + other.dropped)
