@@ -68,12 +68,14 @@ def from_dataset_among_walls(dataset, env) -> ResetBuffer:
     if body_fingerprint(recorded) != env.body_fingerprint:
         raise ModelMismatchError(
             f"dataset recorded on env '{dataset.meta.env}' (body {body_fingerprint(recorded)}) has another body "
-            f"than env '{env.name}' (body {env.body_fingerprint}): only states of the same body move to other walls.")
+            f"than env '{env.name}' (body {env.body_fingerprint}): only states of the same body move to other walls. "
+            f"Use states recorded on {env.name!r}'s body.")
     inside = inside_new_walls(recorded, env.mj_model, dataset.qpos)
     keep = ~inside
     if not keep.any():
         raise ModelMismatchError(f"every one of the {len(keep)} states recorded on '{dataset.meta.env}' sits inside "
-                                 f"a wall of '{env.name}': no state to reset into")
+                                 f"a wall of '{env.name}': no state to reset into. Use states recorded on {env.name!r}'s maze, or "
+                                 f"BC roll-ins (--set reset_mode=bc_rollin).")
     goal = None if dataset.goal is None else dataset.goal[keep]
     buffer = ResetBuffer.create(env, dataset.qpos[keep], dataset.qvel[keep], t=dataset.t[keep], goal=goal)
     return buffer.replace(dropped=int(inside.sum()))
