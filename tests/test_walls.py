@@ -72,6 +72,15 @@ def _wall_cells(maze, xy):
     return np.array([maze.map[a][b] == "1" for a, b in zip(np.asarray(i), np.asarray(j))])
 
 
+def _torso_in_walls(maze, qpos):
+    """[N] bool: the torso centre lies inside a wall block of `maze` (its cell, below the wall's top).
+
+    The expert climbs onto the block column now and then (torso at z 2.24 m and up on the 2 m
+    walls): such a state is on a wall, not in it."""
+    qpos = np.asarray(qpos)
+    return _wall_cells(maze, qpos[:, :2]) & (qpos[:, 2] < maze.wall_height)
+
+
 def test_block_mazes_share_the_body_not_the_world():
     models = {name: build_model(load_spec(name)) for name in (EXPERT_MAZE, LEARNER_MAZE, "ant", "ant_long_legs")}
     # The full fingerprints (dataset cache keys, the shipped policies' provenance) are unchanged.
@@ -102,7 +111,7 @@ def test_filter_resets_drop_the_states_inside_new_walls(learner, hand_placed, ca
 def test_kept_states_lie_outside_the_learner_walls(learner, hand_placed):
     buffer = from_dataset_among_walls(hand_placed, learner)
     torso = np.asarray(buffer.qpos)[:, :2]
-    assert not _wall_cells(learner.spec.maze, torso).any()
+    assert not _wall_cells(learner.spec.maze, torso).any() and not _torso_in_walls(learner.spec.maze, buffer.qpos).any()
     # The torso test alone keeps the state whose ankles are in the wall: the geoms decide.
     assert _wall_cells(learner.spec.maze, [xy for xy, _ in HAND_PLACED]).sum() == HAND_DROPPED - 1
 
@@ -124,9 +133,10 @@ def test_filter_reset_buffer_of_antmaze_block_builds():
 
     cfg = load_config("filter", LEARNER_MAZE, "cpu")
     exp = setup(cfg, jax.random.key(0))
-    expert_xy = exp.expert.qpos[:, :2]
     maze = exp.env.spec.maze
-    in_new_wall_cells = int(_wall_cells(maze, expert_xy).sum())
-    assert exp.resets.dropped >= in_new_wall_cells > 0
+    # A lower bound by hand: torso centres inside the learner's walls where the expert's map is free.
+    expert_maze = load_spec(EXPERT_MAZE).maze
+    in_new_walls = _torso_in_walls(maze, exp.expert.qpos) & ~_torso_in_walls(expert_maze, exp.expert.qpos)
+    assert exp.resets.dropped >= int(in_new_walls.sum()) > 0
     assert exp.resets.size + exp.resets.dropped == len(exp.expert)
-    assert not _wall_cells(maze, np.asarray(exp.resets.qpos)[:, :2]).any()
+    assert not _torso_in_walls(maze, exp.resets.qpos).any()
