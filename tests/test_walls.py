@@ -75,7 +75,7 @@ def _wall_cells(maze, xy):
 def _torso_in_walls(maze, qpos):
     """[N] bool: the torso centre lies inside a wall block of `maze` (its cell, below the wall's top).
 
-    The expert climbs onto the block column now and then (torso at z 2.24 m and up on the 2 m
+    The expert climbs onto the block column now and then (torso at z 2.23 m and up on the 2 m
     walls): such a state is on a wall, not in it."""
     qpos = np.asarray(qpos)
     return _wall_cells(maze, qpos[:, :2]) & (qpos[:, 2] < maze.wall_height)
