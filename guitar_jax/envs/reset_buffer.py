@@ -17,6 +17,8 @@ class ResetBuffer:
     n: [] int32 valid rows (the first n; the rest is padding, never drawn): buffers padded to one
       N (`pad`, `stack`) are data of one shape, so one compiled program runs any of them.
     fingerprint / env_name: the model the states were recorded on (checked by `TrainEnv`).
+    dropped: states of the source left out as inside the env's walls (states of the same body
+      recorded among other walls, `resets.from_dataset_among_walls`); 0 otherwise.
     """
 
     qpos: jax.Array
@@ -26,6 +28,7 @@ class ResetBuffer:
     n: jax.Array | None = None  # None: all N rows valid
     fingerprint: str = flax.struct.field(pytree_node=False, default="")
     env_name: str = flax.struct.field(pytree_node=False, default="")
+    dropped: int = flax.struct.field(pytree_node=False, default=0)
 
     @property
     def size(self) -> int:
@@ -59,7 +62,8 @@ class ResetBuffer:
             raise ModelMismatchError(f"cannot stack reset buffers of different models or sizes: "
                                      f"{sorted({(b.env_name, b.fingerprint) for b in buffers})}")
         size = max(b.size for b in buffers)
-        same_name = [b.pad(size).replace(env_name=buffers[0].env_name) for b in buffers]  # static fields must agree
+        # Static fields must agree to stack; a drop count was reported when its buffer was built.
+        same_name = [b.pad(size).replace(env_name=buffers[0].env_name, dropped=0) for b in buffers]
         return jax.tree.map(lambda *xs: jnp.stack(xs), *same_name)
 
     def check(self, env) -> None:
@@ -95,4 +99,5 @@ class ResetBuffer:
                                      f"'{other.env_name}' ({other.fingerprint})")
         cat = lambda a, b: jnp.concatenate([a, b])
         return self.replace(qpos=cat(self.qpos, other.qpos), qvel=cat(self.qvel, other.qvel),
-                            t=cat(self.t, other.t), goal=cat(self.goal, other.goal))
+                            t=cat(self.t, other.t), goal=cat(self.goal, other.goal),
+                            dropped=self.dropped + other.dropped)
