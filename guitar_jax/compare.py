@@ -60,13 +60,18 @@ def parse_algos(text: str) -> list[str]:
 def configs_for(algos: list[str], env: str, preset: str, overrides: dict) -> dict[str, Config]:
     """One config per algorithm; the IRL ones must differ only in their reset distribution."""
     cfgs = {a: sweep_lib.sweep_config(load_config(a, env, preset, overrides)) for a in algos}
-    learners = [a for a in algos if a not in BC_ALGOS]
+    check_sweepable(cfgs)
+    return cfgs
+
+
+def check_sweepable(cfgs: dict[str, Config]) -> None:
+    """Raises ConfigError naming the keys where two IRL algorithms' configs differ beyond MEMBER_KEYS."""
+    learners = [a for a in cfgs if a not in BC_ALGOS]
     for a in learners[1:]:
         other = set(diff(cfgs[learners[0]], cfgs[a])) - MEMBER_KEYS
         if other:
             raise ConfigError(f"--algo {learners[0]},{a}: their configs differ in {', '.join(sorted(other))} (not just "
                               f"the reset distribution), so they cannot share one program; run them one by one")
-    return cfgs
 
 
 def is_comparison(args) -> bool:

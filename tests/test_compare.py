@@ -1,0 +1,69 @@
+"""Comparison runs (`--algo a,b,...`): the IRL algorithms as members of one sweep program, each
+member with the metrics of its pair run alone; the run folder's tables, curves and resume."""
+
+import json
+
+import numpy as np
+import pytest
+
+from guitar_jax import compare
+from guitar_jax import run as run_lib
+from guitar_jax.config import ConfigError, load_config
+from guitar_jax.stats import iqm_interval
+
+SETS = {"num_envs": 64, "disc_every": 10_240, "eval_every": 20_480, "eval_episodes": 8, "reference_episodes": 8,
+        "disc.batch_size": 512, "bc.steps": 2_000}
+CLI = ["--env", "pointmass", "--seeds", "2", "--steps", "40960", "--no-progress"] + \
+    [a for k, v in SETS.items() for a in ("--set", f"{k}={v}")]
+
+
+def test_algo_lists_are_parsed_and_bad_names_named():
+    assert compare.parse_algos("guitar, mm,guitar") == ["guitar", "mm"]
+    assert set(compare.parse_algos("all")) == {"guitar", "filter", "mm", "bc", "bc_mix"}
+    with pytest.raises(ConfigError, match="unknown algorithm.*gutar.*valid: "):
+        compare.parse_algos("gutar,mm")
+
+
+def test_algorithms_whose_configs_differ_beyond_their_resets_are_refused():
+    """pointmass's algorithms differ only in their reset distribution and share one program; a
+    second learner config with another env batch cannot, and the error names the key."""
+    import dataclasses
+
+    cfgs = compare.configs_for(["guitar", "mm", "bc"], "pointmass", "cpu", {})
+    assert {c.algo for c in cfgs.values()} == {"guitar", "mm", "bc"}
+    assert len({(c.num_envs, c.total_env_steps, c.seed) for c in cfgs.values()}) == 1
+    cfgs["mm"] = dataclasses.replace(cfgs["mm"], num_envs=32)
+    with pytest.raises(ConfigError, match="differ in num_envs"):
+        compare.check_sweepable(cfgs)
+
+
+def test_iqm_interval_is_rliables():
+    """IQM of 5 seeds = mean of the middle 3 (scipy's trim_mean 0.25, as rliable); the interval holds it."""
+    point, lo, hi = iqm_interval([1.0, 2.0, 3.0, 4.0, 100.0])
+    assert point == pytest.approx(3.0) and lo <= point <= hi and hi < 100.0
+
+
+@pytest.mark.slow
+def test_comparison_run_matches_runs_alone_and_writes_one_table(tmp_path, monkeypatch, capsys):
+    """mm,guitar,bc on pointmass, 2 seeds: one program for mm and guitar; the mm member's evaluation
+    returns equal those of `--algo mm` alone (same keys; within the float32 drift of vmapping 4
+    learners instead of 2, tests/test_sweep.py), the folder holds per-algorithm metrics, curves and
+    a summary table with every algorithm."""
+    monkeypatch.setattr(run_lib, "prefer_eigen_dots", lambda: None)  # keep this process's XLA flags
+    assert run_lib.main(CLI + ["--algo", "mm,guitar,bc", "--out", str(tmp_path / "cmp")]) == 0
+    run_dir = next((tmp_path / "cmp").iterdir())
+    for name in ("comparison.json", "references.json", "curves.png", "summary.json", "summary.md",
+                 "mm/metrics.jsonl", "guitar/metrics.jsonl", "bc/metrics.jsonl"):
+        assert (run_dir / name).is_file(), name
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert set(summary["algorithms"]) == {"mm", "guitar", "bc"} and summary["finished"]
+    table = (run_dir / "summary.md").read_text()
+    assert all(f"| {a} |" in table for a in ("mm", "guitar", "bc"))
+    swept = [json.loads(line)["eval/returns"] for line in (run_dir / "mm" / "metrics.jsonl").read_text().splitlines()]
+
+    assert run_lib.main(CLI + ["--algo", "mm", "--out", str(tmp_path / "alone")]) == 0
+    alone_dir = next((tmp_path / "alone").iterdir())
+    alone = [json.loads(line)["eval/returns"] for line in (alone_dir / "metrics.jsonl").read_text().splitlines()]
+    assert len(swept) == len(alone) == 2
+    scale = max(1.0, float(np.max(np.abs(alone))))
+    np.testing.assert_allclose(swept, alone, rtol=0, atol=0.02 * scale)
