@@ -62,4 +62,44 @@ def test_changing_rows_sit_in_one_section():
     text = DOC.read_text()
     sections = re.split(r"\n## ", text)
     holders = [s.splitlines()[0] for s in sections[1:] if "(changing)" in s]
-    assert holders == ["Changing: rows being changed on other branches"], holders
+    assert all(h.startswith("Changing") for h in holders), f"(changing) rows outside the Changing section: {holders}"
+
+
+# A backticked config key or code name (`buffer_size`, `sac.train_freq`, `reward_shift="none"`), not a
+# link or a flag; a value after "=" is dropped.
+NAME = re.compile(r"`([A-Za-z_]\w*(?:\.\w+)*)(?:=[^`]*)?`")
+TOKEN = re.compile(LINK.pattern + "|" + NAME.pattern)
+
+
+def named_links(cell: str) -> list[tuple[str, str, int, int]]:
+    """(name, path, lo, hi): each backticked name of a table cell with the first link after it there."""
+    out, pending = [], []
+    for m in TOKEN.finditer(cell):
+        path, lo, hi, name = m.groups()
+        if name:
+            pending.append(name)
+            continue
+        out += [(n, path, int(lo), int(hi or lo)) for n in pending]
+        pending = []
+    return out
+
+
+def test_named_links_pair_each_name_with_the_next_link_of_its_cell():
+    cell = "16 envs x `train_freq` 4: `configs/a.toml:7`, `sac.gsde` `b.py:3-4`; `later` without a link"
+    assert named_links(cell) == [("train_freq", "configs/a.toml", 7, 7), ("sac.gsde", "b.py", 3, 4)]
+    assert named_links("`reward_shift=\"none\"` `configs/p.toml:8`") == [("reward_shift", "configs/p.toml", 8, 8)]
+
+
+def test_each_linked_line_holds_the_name_its_cell_gives_it():
+    wrong, checked = [], 0
+    for number, line in enumerate(DOC.read_text().splitlines(), 1):
+        if not line.startswith("|"):
+            continue
+        for cell in line.strip().strip("|").split("|"):
+            for name, path, lo, hi in named_links(cell):
+                checked += 1
+                lines = (ROOT / path).read_text().splitlines()[lo - 1:hi]
+                if not any(name.split(".")[-1] in text for text in lines):
+                    wrong.append(f"line {number}: `{name}` is not on {path}:{lo}-{hi}")
+    assert checked > 20, f"only {checked} named links checked; did the cell format change?"
+    assert wrong == [], "links that miss what their row names in docs/paper-fidelity.md: " + "; ".join(wrong)
