@@ -255,7 +255,7 @@ def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time
     for a in learners:
         logs[a].close()
     curves = {a: (np.asarray(s), np.asarray(r, np.float64).reshape(len(s), -1)) for a, (s, r) in curves.items() if s}
-    return stopped_by, n_evals * per_period, (curves[learners[0]][0][-1] if curves else 0), curves, last
+    return stopped_by, n_evals * per_period, (int(curves[learners[0]][0][-1]) if curves else 0), curves, last
 
 
 def summary_table(summary: dict) -> str:

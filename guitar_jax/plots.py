@@ -56,11 +56,12 @@ def comparison_curves(run_dir: Path, curves: dict, offline: dict, references: di
     for n, (algo, s) in enumerate(offline.items(), start=len(curves)):
         ax.axhline(s["iqm"], color=f"C{n}", linestyle="-.", label=f"{algo} ({s['iqm']:.0f})")
         ax.axhspan(*s["iqm_ci95"], color=f"C{n}", alpha=0.1)
+    styles = {"expert": ("k", "--"), "pi*": ("C7", "--"), "random": ("C3", ":")}
     for name, value in references.items():
         if name == "bc" or value is None or not np.isfinite(value):
             continue
-        ax.axhline(value, color="gray", linestyle="--" if name != "random" else ":", linewidth=1,
-                   label=f"{name} ({value:.0f})")
+        color, ls = styles.get(name, ("gray", "-."))
+        ax.axhline(value, color=color, linestyle=ls, linewidth=1, label=f"{name} ({value:.0f})")
     ax.set_xlabel("env steps per learner")
     ax.set_ylabel("ground-truth return")
     ax.set_title(title, fontsize=9)
