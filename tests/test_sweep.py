@@ -19,11 +19,29 @@ from guitar_jax.resets import ModelMismatchError, ResetBuffer
 ROOT = Path(__file__).resolve().parents[1]
 # PPO on 64 pointmass envs, one PPO call (2,560 env steps) per discriminator update, two updates.
 SMALL = {"num_envs": 64, "disc_every": 2_560, "total_env_steps": 5_120, "disc.batch_size": 512}
-# float32 reassociation: XLA may fuse and order a batched (vmapped over M = 4 members, or split
-# over 2 devices) reduction otherwise than a batch of 2, which moves sums by ~1e-7 relative; two
-# IRL iterations (PPO's Adam steps and the discriminator's) carry that to at most ~1e-5. A real
-# difference (another reset distribution, another key) moves the metrics by 1e-2 or more.
-RTOL, ATOL = 2e-4, 1e-5
+# Tolerances. XLA:CPU compiles a batch of 4 members otherwise than a batch of 2 (other loop
+# splits and vector lanes), which reassociates float32 sums: plain `irl.make` vmapped over 4 seeds
+# and over 2 seeds already differ by ~1e-7 relative after one IRL iteration, and PPO's 32 Adam steps,
+# the learner episodes and the discriminator update of a second carry that to at most 1e-3 of a
+# metric's scale (measured: value_loss 3e-3 of 34, disc/loss 2.5e-4 of 0.3). So: the same batch
+# shape is compared tightly (the sweep's GUITAR members were measured bit for bit equal to
+# make's 4-seed run); across batch shapes, the first iteration tightly and the second within 1%
+# of each metric's scale. A wrong reset distribution or key moves metrics by 1e-2 to 1 at once.
+SAME_SHAPE = dict(rtol=1e-6, atol=1e-7)
+FIRST_ITERATION = dict(rtol=1e-5, atol=1e-6)
+DRIFT = 1e-2
+
+
+def assert_runs_close(got: dict, want: dict, label: str, same_shape: bool) -> None:
+    """Metrics [iterations] of one member against its run alone (see the tolerances above)."""
+    for name in want:
+        g, w = np.asarray(got[name], np.float64), np.asarray(want[name], np.float64)
+        if same_shape:
+            np.testing.assert_allclose(g, w, **SAME_SHAPE, err_msg=f"{name} of {label}")
+            continue
+        np.testing.assert_allclose(g[:1], w[:1], **FIRST_ITERATION, err_msg=f"{name} of {label}, iteration 1")
+        scale = np.nanmax(np.abs(w)) if np.isfinite(w).any() else 0.0
+        np.testing.assert_allclose(g, w, rtol=0, atol=DRIFT * scale + 1e-7, err_msg=f"{name} of {label}, drift")
 
 
 def small_config(algo, **extra):
@@ -97,7 +115,9 @@ def swept(cfg, env, expert, distributions, keys, iterations, devices=None):
 @pytest.mark.slow
 def test_each_member_of_a_sweep_equals_its_run_alone(env):
     """MM + GUITAR x 2 seeds in one program: each (algorithm, seed) gives the metrics of the same
-    algorithm run alone by irl.make (2 seeds vmapped), within float32 reassociation (RTOL)."""
+    algorithm run alone by irl.make, vmapped over seeds as run.py does: over its 2 seeds (first
+    iteration to 1e-5, then within float32 drift), and over 4 seeds (the sweep's batch shape:
+    the seeds repeated) to 1e-6 in both iterations."""
     from guitar_jax.data import get_dataset
 
     expert, offline = get_dataset("pointmass_expert"), get_dataset("pointmass_offline")
@@ -106,14 +126,18 @@ def test_each_member_of_a_sweep_equals_its_run_alone(env):
     keys = jax.random.split(jax.random.key(0), 2)
     labels, sweep_metrics, _ = swept(cfg, env, expert, {"mm": (None, 0.0), "guitar": (guitar, cfg.alpha)}, keys, 2)
     assert labels == [("mm", 0), ("mm", 1), ("guitar", 0), ("guitar", 1)] and cfg.alpha > 0
-    ref = {"mm": alone(small_config("mm", seeds=2), env, expert, None, keys, 2),
-           "guitar": alone(cfg, env, expert, guitar, keys, 2)}
-    assert set(sweep_metrics) == set(ref["mm"])
-    for name in sweep_metrics:
-        for m, (algo, seed) in enumerate(labels):
-            np.testing.assert_allclose(sweep_metrics[name][:, m], ref[algo][name][:, seed], rtol=RTOL, atol=ATOL,
-                                       err_msg=f"{name} of {algo} seed {seed}")
-    # The algorithms do differ (so equality above is not that of identical runs).
+    runs = {"mm": (small_config("mm", seeds=2), None), "guitar": (cfg, guitar)}
+    for algo, (algo_cfg, resets) in runs.items():
+        two = alone(algo_cfg, env, expert, resets, keys, 2)
+        four = alone(algo_cfg, env, expert, resets, jnp.concatenate([keys, keys]), 2)
+        assert set(sweep_metrics) == set(two)
+        for m, (member_algo, seed) in enumerate(labels):
+            if member_algo == algo:
+                got = {k: v[:, m] for k, v in sweep_metrics.items()}
+                assert_runs_close(got, {k: v[:, seed] for k, v in two.items()}, f"{algo} seed {seed}", False)
+                assert_runs_close(got, {k: v[:, m] for k, v in four.items()},
+                                  f"{algo} seed {seed} (4 seeds)", True)
+    # The algorithms do differ (so the equality above is not that of identical runs).
     assert abs(sweep_metrics["disc/loss"][-1, 0] - sweep_metrics["disc/loss"][-1, 2]) > 1e-3
 
 
@@ -165,5 +189,6 @@ def test_two_simulated_devices_give_the_metrics_of_one():
     assert out["shard_sweep_same"] and "cannot be split evenly over 2 devices" in out["uneven"]
     out = {k: v for k, v in out.items() if k in ("one", "two")}
     assert set(out["one"]) == set(out["two"]) and out["one"]
-    for name in out["one"]:
-        np.testing.assert_allclose(out["two"][name], out["one"][name], rtol=RTOL, atol=ATOL, err_msg=name)
+    for m in range(4):  # 2 members a device against 4 on one: across batch shapes
+        assert_runs_close({k: np.asarray(v)[:, m] for k, v in out["two"].items()},
+                          {k: np.asarray(v)[:, m] for k, v in out["one"].items()}, f"member {m}", False)

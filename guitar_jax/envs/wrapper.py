@@ -14,9 +14,10 @@ class TrainEnv:
     """B copies of an `MjxEnv`, vmapped, with auto-reset.
 
     When an episode ends (termination, or `t >= episode_length`) the env resets: with probability
-    `alpha` (a float, or a traced [] array with `resets`: data of a sweep) to a uniformly drawn `ResetBuffer` state (episode clock set to its t, so H - t steps
-    remain), else to the env's start distribution. The last `learner_envs` envs always reset to the
-    start distribution: their transitions are the IRL loop's learner samples (learner_source
+    `alpha` (a float; or, with `resets`, a traced [] array: a sweep member's, irl/sweep.py) to a
+    uniformly drawn `ResetBuffer` state (episode clock set to its t, so H - t steps remain), else
+    to the env's start distribution. The last `learner_envs` envs always reset to the start
+    distribution: their transitions are the IRL loop's learner samples (learner_source
     "rollout"). Every reset is a fresh draw through `jax.vmap(env.reset_to)`, in one of two ways
     (`auto_reset`):
 
