@@ -456,4 +456,8 @@ def _report_stop(summary: dict, run_dir: Path) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Through the guitar_jax.run module, not this __main__ copy: compare.py imports that one, and its
+    # NonFiniteError must be the class main() catches.
+    from guitar_jax import run as _run
+
+    sys.exit(_run.main())
