@@ -204,8 +204,8 @@ class BCConfig:
     """Behaviour cloning: of a tanh-Gaussian policy by maximum likelihood (agents/bc.py), or as the
     paper's maze BC baseline, TD3+BC's optimizer with the Q term zeroed (agents/td3bc.py)."""
 
-    method: str = field("likelihood", "likelihood: tanh-Gaussian NLL; td3bc: TD3+BC with the Q term zeroed "
-                        "(the paper's maze BC; only bc.steps of this section used)")
+    method: str = field("likelihood", "likelihood: tanh-Gaussian NLL; td3bc: TD3+BC, Q term zeroed (paper's maze BC; "
+                        "uses bc.steps only)")
     steps: int = field(300_000, "gradient steps (paper: 300k for the MuJoCo BC baselines, 500k TD3+BC steps on the mazes)")
     batch_size: int = field(256, "(s, a) pairs per gradient step, drawn uniformly with replacement")
     lr: float = field(3e-4, "Adam learning rate (constant)")
