@@ -128,15 +128,17 @@ def test_a_body_change_is_still_refused(learner):
 
 @pytest.mark.slow
 def test_filter_reset_buffer_of_antmaze_block_builds():
-    """The shipped setting end to end: the expert's 100k states on its map, reset into the learner's."""
-    from guitar_jax.experiment import setup
+    """The shipped expert's own states on its map (8,192 sampled-action transitions, as its 100k-state
+    setting collects them, whose collection takes ~15 min on 2 cores) reset into the learner's map."""
+    from guitar_jax.data import collect
 
-    cfg = load_config("filter", LEARNER_MAZE, "cpu")
-    exp = setup(cfg, jax.random.key(0))
-    maze = exp.env.spec.maze
+    env = gj.make_env(LEARNER_MAZE)
+    data = collect(gj.make_env(EXPERT_MAZE), EXPERT_MAZE, 8_192, num_envs=128, deterministic=False)
+    resets = from_dataset_among_walls(data, env)
+    maze = env.spec.maze
     # A lower bound by hand: torso centres inside the learner's walls where the expert's map is free.
     expert_maze = load_spec(EXPERT_MAZE).maze
-    in_new_walls = _torso_in_walls(maze, exp.expert.qpos) & ~_torso_in_walls(expert_maze, exp.expert.qpos)
-    assert exp.resets.dropped >= int(in_new_walls.sum()) > 0
-    assert exp.resets.size + exp.resets.dropped == len(exp.expert)
-    assert not _torso_in_walls(maze, exp.resets.qpos).any()
+    in_new_walls = _torso_in_walls(maze, data.qpos) & ~_torso_in_walls(expert_maze, data.qpos)
+    assert resets.dropped >= int(in_new_walls.sum()) > 0
+    assert resets.size + resets.dropped == len(data)
+    assert not _torso_in_walls(maze, resets.qpos).any()
