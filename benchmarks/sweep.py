@@ -7,8 +7,9 @@ Members alternate GUITAR (reset buffer, alpha 0.5) and MM (start states), as a f
 A second row times a fixed sweep over 1, 2, 4, ... of the visible devices (sharded, the step
 unchanged); on one device it is the M-learner row itself.
 
-The config is the paper preset on humanoid_long_thigh (SAC, 16 envs, train_freq 4, 64 gradient
-steps per call: UTD 1, gSDE) with sac.learning_starts 0 (every timed call takes its gradient
+The config is the paper preset on humanoid_long_thigh (SAC at UTD 1 with gSDE; since 2026-12-23
+one env x 64 steps, then 64 gradient steps, per call; the CPU results of 2026-12-23 were measured
+in its former 16 envs x 4 layout) with sac.learning_starts 0 (every timed call takes its gradient
 steps) and data-free inputs (synthetic expert (s, a), start states at random t as the buffer:
 the loop's speed does not depend on the data's values). Departures, in every profile:
 sac.buffer_size 100,000 (a 1M humanoid replay is ~3 GB a learner; 30 would not fit an H100).
