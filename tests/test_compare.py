@@ -45,13 +45,17 @@ def test_iqm_interval_is_rliables():
 
 @pytest.mark.slow
 def test_comparison_run_matches_runs_alone_and_writes_one_table(tmp_path, monkeypatch, capsys):
-    """mm,guitar,bc on pointmass, 2 seeds: one program for mm and guitar; the mm member's evaluation
-    returns equal those of `--algo mm` alone (same keys; within the float32 drift of vmapping 4
-    learners instead of 2, tests/test_sweep.py), the folder holds per-algorithm metrics, curves and
-    a summary table with every algorithm."""
+    """mm,guitar,bc on pointmass, 2 seeds, stopped by --time-budget and resumed: one program for mm
+    and guitar; the mm member's evaluation returns equal those of `--algo mm` alone (same keys;
+    within the float32 drift of vmapping 4 learners instead of 2, tests/test_sweep.py), the folder
+    holds per-algorithm metrics, curves and a summary table with every algorithm."""
     monkeypatch.setattr(run_lib, "prefer_eigen_dots", lambda: None)  # keep this process's XLA flags
-    assert run_lib.main(CLI + ["--algo", "mm,guitar,bc", "--out", str(tmp_path / "cmp")]) == 0
+    # Stopped by its time budget after the first evaluation, then resumed from its checkpoint.
+    assert run_lib.main(CLI + ["--algo", "mm,guitar,bc", "--out", str(tmp_path / "cmp"), "--time-budget", "1e-6"]) == 0
     run_dir = next((tmp_path / "cmp").iterdir())
+    assert json.loads((run_dir / "summary.json").read_text())["stopped_by"] == "time_budget"
+    assert len((run_dir / "mm" / "metrics.jsonl").read_text().splitlines()) == 1
+    assert run_lib.main(["--resume", str(run_dir), "--no-progress"]) == 0
     for name in ("comparison.json", "references.json", "curves.png", "summary.json", "summary.md",
                  "mm/metrics.jsonl", "guitar/metrics.jsonl", "bc/metrics.jsonl"):
         assert (run_dir / name).is_file(), name
