@@ -386,10 +386,13 @@ def row_sweep(p: Profile, ctx: dict) -> tuple[dict, list]:
     one = res["by_learners"][0]
     table = []
     for r in res["by_learners"]:
+        outside = (f"; outside training {r['overhead_per_period_s']:.1f} s per evaluation period "
+                   f"({100 * r['overhead_fraction']:.0f}%: evaluation {r['eval_s']:.1f} s, checkpoint "
+                   f"{r['checkpoint_incremental_s']:.1f} s)") if "overhead_per_period_s" in r else ""
         table.append(table_row(
             f"6 sweep, {sweep.ENV}, paper SAC ({size}), {r['learners']} learner(s) in one program",
             f"{_fmt(r['aggregate_env_steps_per_s'])} env steps/s in all = {_fmt(r['per_learner_env_steps_per_s'])} "
-            f"per learner", f"{_fmt(one['per_learner_env_steps_per_s'])} per learner alone",
+            f"per learner{outside}", f"{_fmt(one['per_learner_env_steps_per_s'])} per learner alone",
             r["per_learner_env_steps_per_s"] / one["per_learner_env_steps_per_s"], "— (per-learner fraction)", cmd))
     base = res["by_devices"][0]
     for r in res["by_devices"]:

@@ -4,6 +4,11 @@ For each number of learners M, one jitted `sweep.step` (one outer IRL iteration 
 vmapped; states donated) is timed after a warm-up call; the median of `repeats` calls counts.
 Aggregate env steps/s = M * env_steps_per_iteration / t, per learner = env_steps_per_iteration / t.
 Members alternate GUITAR (reset buffer, alpha 0.5) and MM (start states), as a figure's sweep.
+The time outside training is its own column: one evaluation of every member in one program
+(`cfg.eval_episodes` episodes each, vmapped over members, as `compare.py` runs it) plus one
+checkpoint of the members' learner states (a first, whole save and the incremental one after a
+further iteration); per evaluation period it is set against that period's training time
+(eval_every / env steps per iteration iterations).
 A second row times a fixed sweep over 1, 2, 4, ... of the visible devices (sharded, the step
 unchanged); on one device it is the M-learner row itself.
 
@@ -23,13 +28,18 @@ not 156) and learner_trajectories 1 (not 4), so that an iteration of 4 learners 
 """
 
 import argparse
+import json
+import tempfile
 import time
+from pathlib import Path
 
 import jax
 import numpy as np
 
 import guitar_jax as gj
+from guitar_jax import checkpoint
 from guitar_jax.config import load_config
+from guitar_jax.evaluate import make_evaluator
 
 try:
     from benchmarks.common import machine, write_result
@@ -61,32 +71,67 @@ def build(cfg, env, expert, buffer, learners: int, devices) -> dict:
     t0 = time.perf_counter()
     states = gj.irl.init_sharded(sweep, jax.random.split(jax.random.key(0), learners), devices)
     step = jax.jit(sweep.step, donate_argnums=0).lower(states).compile()
-    return {"step": step, "states": states, "compile_s": time.perf_counter() - t0,
+    return {"step": step, "states": states, "compile_s": time.perf_counter() - t0, "sweep": sweep,
             "env_steps": sweep.env_steps_per_iteration}
 
 
-def time_steps(b: dict, repeats: int) -> list[float]:
-    """Seconds of each call after one warm-up call."""
+def time_steps(b: dict, repeats: int, warmup: int = 1) -> list[float]:
+    """Seconds of each call after `warmup` untimed calls (the step is compiled ahead in `build`)."""
     times = []
-    for i in range(repeats + 1):
+    for i in range(repeats + warmup):
         t = time.perf_counter()
         b["states"], metrics = b["step"](b["states"])
         jax.block_until_ready(b["states"])
-        if i:
+        if i >= warmup:
             times.append(time.perf_counter() - t)
     b["finite"] = bool(np.all(np.isfinite(np.asarray(metrics["disc/loss"]))))
     return times
 
 
-def measure_one(cfg, env, expert, buffer, learners: int, devices, repeats: int) -> dict:
+def time_outside_training(b: dict, cfg, env) -> dict:
+    """Seconds of one evaluation of every member (one program) and of checkpointing their states."""
+    sweep, members = b["sweep"], b["sweep"].members
+    evaluator = jax.jit(jax.vmap(make_evaluator(env, sweep.network, cfg.eval_episodes)))
+    keys = jax.random.split(jax.random.key(1), members)
+    t = time.perf_counter()
+    jax.block_until_ready(evaluator(sweep.policy(b["states"]), keys))
+    eval_first = time.perf_counter() - t
+    t = time.perf_counter()
+    jax.block_until_ready(evaluator(sweep.policy(b["states"]), keys))
+    eval_s = time.perf_counter() - t
+    with tempfile.TemporaryDirectory() as folder:
+        t = time.perf_counter()
+        checkpoint.save(Path(folder), 1, b["states"].irl)
+        whole = time.perf_counter() - t
+        b["states"], _ = b["step"](b["states"])  # one more iteration: new replay rows to save
+        jax.block_until_ready(b["states"])
+        t = time.perf_counter()
+        checkpoint.save(Path(folder), 2, b["states"].irl)
+        incremental = time.perf_counter() - t
+    return {"eval_s": eval_s, "eval_compile_and_run_s": eval_first, "eval_episodes": cfg.eval_episodes,
+            "checkpoint_whole_s": whole, "checkpoint_incremental_s": incremental}
+
+
+def measure_one(cfg, env, expert, buffer, learners: int, devices, repeats: int, warmup: int = 1,
+                overhead: bool = True, log_to: Path | None = None) -> dict:
     print(f"[sweep] {learners} learner(s) on {len(devices)} device(s)", flush=True)
     b = build(cfg, env, expert, buffer, learners, devices)
-    times = time_steps(b, repeats)
+    times = time_steps(b, repeats, warmup)
     t = float(np.median(times))
-    return {"learners": learners, "devices": len(devices), "iteration_s": t, "times_s": times,
-            "compile_s": b["compile_s"], "env_steps_per_iteration_per_learner": b["env_steps"],
-            "aggregate_env_steps_per_s": learners * b["env_steps"] / t,
-            "per_learner_env_steps_per_s": b["env_steps"] / t, "finite": b["finite"]}
+    row = {"learners": learners, "devices": len(devices), "iteration_s": t, "times_s": times, "warmup": warmup,
+           "compile_s": b["compile_s"], "env_steps_per_iteration_per_learner": b["env_steps"],
+           "aggregate_env_steps_per_s": learners * b["env_steps"] / t,
+           "per_learner_env_steps_per_s": b["env_steps"] / t, "finite": b["finite"]}
+    if overhead:
+        row.update(time_outside_training(b, cfg, env))
+        period = max(1, round(cfg.eval_every / b["env_steps"])) * t  # training seconds per evaluation period
+        row["overhead_per_period_s"] = row["eval_s"] + row["checkpoint_incremental_s"] / cfg.checkpoint_every
+        row["overhead_fraction"] = row["overhead_per_period_s"] / (period + row["overhead_per_period_s"])
+    print(f"[sweep] {json.dumps({k: v for k, v in row.items() if k != 'times_s'})}", flush=True)
+    if log_to is not None:  # one line per row as it is measured: a call cut short keeps what it did
+        with open(log_to, "a") as f:
+            f.write(json.dumps(row) + "\n")
+    return row
 
 
 def device_counts() -> list[int]:
@@ -99,20 +144,24 @@ def device_counts() -> list[int]:
     return out + [n]
 
 
-def measure(env_name: str = ENV, learners=(1, 2, 4), small: bool = True, repeats: int = 2) -> dict:
+def measure(env_name: str = ENV, learners=(1, 2, 4), small: bool = True, repeats: int = 2, warmup: int = 1,
+            log_to: Path | None = None) -> dict:
     cfg = make_config(env_name, small)
     env = gj.make_env(env_name)
     expert, buffer = synthetic_expert(env), reset_buffer(env)
-    rows = [measure_one(cfg, env, expert, buffer, m, jax.devices()[:1], repeats) for m in learners]
+    one = jax.devices()[:1]
+    rows = [measure_one(cfg, env, expert, buffer, m, one, repeats, warmup, log_to=log_to) for m in learners]
     fixed = max(learners)
     by_devices = []
     for d in device_counts():
         m = -(-fixed // d) * d  # the sweep rounded up to a multiple of the device count
         done = [r for r in rows if r["learners"] == m and r["devices"] == d]
-        by_devices.append(done[0] if done else measure_one(cfg, env, expert, buffer, m, jax.devices()[:d], repeats))
+        by_devices.append(done[0] if done else measure_one(cfg, env, expert, buffer, m, jax.devices()[:d], repeats,
+                                                           warmup, overhead=False, log_to=log_to))
     return {"env": env_name, "small": small, "overrides": {**PAPER_SIZES, **(CPU_SMALL if small else {})},
             "num_envs": cfg.num_envs, "train_freq": cfg.sac.train_freq, "grad_steps": cfg.sac.grad_steps,
             "disc_every": cfg.disc_every, "learner_trajectories": cfg.learner_trajectories, "repeats": repeats,
+            "eval_every": cfg.eval_every, "checkpoint_every": cfg.checkpoint_every,
             "by_learners": rows, "by_devices": by_devices}
 
 
@@ -123,10 +172,13 @@ def main(argv=None):
     p.add_argument("--small", action=argparse.BooleanOptionalAction, default=None,
                    help="the CPU departures (disc_every 640, learner_trajectories 1); default on a CPU only")
     p.add_argument("--repeats", type=int, default=2)
+    p.add_argument("--warmup", type=int, default=1, help="untimed calls before the timed ones (the step is "
+                   "compiled ahead, so 0 times the first call, with its allocations)")
+    p.add_argument("--log", type=Path, default=None, help="append each row to this JSON-lines file as it is measured")
     args = p.parse_args(argv)
     cpu = jax.default_backend() == "cpu"
     learners = args.learners or ([1, 2, 4] if cpu else [1, 5, 15, 30])
-    res = measure(args.env, learners, cpu if args.small is None else args.small, args.repeats)
+    res = measure(args.env, learners, cpu if args.small is None else args.small, args.repeats, args.warmup, args.log)
     print(f"wrote {write_result('sweep', res)} on {machine()}")
 
 
