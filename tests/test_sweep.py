@@ -1,5 +1,6 @@
 """Sweeps (irl/sweep.py): reset distributions as data, members equal to runs alone, sharding."""
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -139,6 +140,37 @@ def test_each_member_of_a_sweep_equals_its_run_alone(env):
                                   f"{algo} seed {seed} (4 seeds)", True)
     # The algorithms do differ (so the equality above is not that of identical runs).
     assert abs(sweep_metrics["disc/loss"][-1, 0] - sweep_metrics["disc/loss"][-1, 2]) > 1e-3
+
+
+@pytest.mark.slow
+def test_rollin_members_equal_their_runs_alone(env):
+    """Without a generative model: GUITAR and FILTER roll in two BC policies (pools redrawn every
+    iteration inside the step), MM rolls in none; the GUITAR and MM members give their runs
+    alone's metrics (FILTER's is the GUITAR path with other params: one compile fewer), and
+    FILTER's other policy shows in its metrics."""
+    from guitar_jax.data import get_dataset, load_named_policy
+
+    expert = get_dataset("pointmass_expert")
+    policy = load_named_policy("pointmass")
+    other = jax.tree.map(lambda x: x * 0.5 if jnp.issubdtype(x.dtype, jnp.floating) else x, policy.params)
+    guitar = gj.resets.Rollin(env, policy.network, policy.params, 16)
+    filter_ = gj.resets.Rollin(env, policy.network, other, 16)
+    cfg = small_config("guitar", seeds=2)
+    keys = jax.random.split(jax.random.key(0), 2)
+    dists = {"mm": (None, 0.0), "guitar": (guitar, cfg.alpha), "filter": (filter_, 1.0)}
+    labels, got, _ = swept(cfg, env, expert, dists, keys, 2)
+    for algo in ("mm", "guitar"):
+        resets, alpha = dists[algo]
+        want = alone(dataclasses.replace(cfg, alpha=alpha), env, expert, resets, keys, 2)
+        for m, seed in ((m, seed) for m, (a, seed) in enumerate(labels) if a == algo):
+            assert_runs_close({k: v[:, m] for k, v in got.items() if k in want},
+                              {k: v[:, seed] for k, v in want.items()}, f"{algo} seed {seed}", False)
+    fell = got["resets/rollin_fell"]
+    assert np.all(np.isfinite(fell)) and got["disc/loss"].shape == (2, 6)
+    # The two roll-in policies do differ in what they hand the learner.
+    assert abs(got["disc/loss"][-1, 2] - got["disc/loss"][-1, 4]) > 1e-4
+    with pytest.raises(ValueError, match="not both"):
+        gj.irl.make_sweep(cfg, env, expert, [guitar, rows(env, 7)], [0.5, 0.5])
 
 
 DEVICE_SCRIPT = """

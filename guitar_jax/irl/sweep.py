@@ -16,6 +16,11 @@ auto_reset "chunks"), up to float32 reassociation (tests/test_sweep.py). A membe
 buffer (MM) resets into a one-row placeholder with alpha 0: `use` is never true, so its resets are
 the start draws that `make(..., resets=None)` makes, from the same keys.
 
+Without a generative model (reset_mode bc_rollin) the members' distributions are `resets.Rollin`
+pools instead: the BC policy's params are the member's data (GUITAR rolls in BC(pi_E + pi_B),
+FILTER BC(pi_E)), each member redraws its pool every iteration, and an MM member rolls in the
+first member's policy with alpha 0 (never used). A sweep holds fixed buffers or roll-ins, not both.
+
 Several hosts: call `jax.distributed.initialize()` first on every host (it takes the coordinator
 address, process count and id, or reads them from the cluster's environment), then run the same
 program everywhere. `jax.devices()` is then every host's devices, `init_sharded` (a jit with
@@ -34,18 +39,21 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from guitar_jax.irl import loop
-from guitar_jax.resets import ResetBuffer
+from guitar_jax.resets import ResetBuffer, Rollin
 
 AXIS = "sweep"
 
 
 @flax.struct.dataclass
 class SweepState:
-    """irl: IRLState with leaves [M, ...]; resets: ResetBuffer [M, N, ...] (n [M]); alpha: [M]."""
+    """irl: IRLState with leaves [M, ...]; resets: ResetBuffer [M, N, ...] (n [M]); alpha: [M];
+    rollin: the members' BC roll-in policy params [M, ...] (None for fixed buffers; `resets` is
+    then a start placeholder per member, each step draws the pool)."""
 
     irl: loop.IRLState
     resets: ResetBuffer
     alpha: jax.Array
+    rollin: object = None
 
     @property
     def env_steps(self) -> jax.Array:
@@ -95,7 +103,8 @@ def sweep_config(cfg):
     return dataclasses.replace(cfg, auto_reset="chunks") if cfg.auto_reset == "auto" else cfg
 
 
-def _check_members(reset_buffers: list, alphas: list) -> None:
+def _check_members(reset_buffers: list, alphas: list) -> Rollin | None:
+    """Raises ValueError on a bad member list; returns the first Rollin (the roll-in sweeps' shapes)."""
     if not reset_buffers or len(reset_buffers) != len(alphas):
         raise ValueError(f"a sweep needs one alpha per reset buffer and at least one member; got "
                          f"{len(reset_buffers)} buffers and {len(alphas)} alphas")
@@ -104,30 +113,49 @@ def _check_members(reset_buffers: list, alphas: list) -> None:
             raise ValueError(f"member {i}: alpha must lie in [0, 1], got {alpha}")
         if buf is None and alpha > 0:
             raise ValueError(f"member {i}: alpha={alpha} needs a reset buffer; pass one or alpha=0")
+    rollins = [b for b in reset_buffers if isinstance(b, Rollin)]
+    if not rollins:
+        return None
+    if any(isinstance(b, ResetBuffer) for b in reset_buffers):
+        raise ValueError("a sweep holds fixed reset buffers or BC roll-in pools (resets.Rollin), not both: "
+                         "run the two kinds as two sweeps")
+    first = rollins[0]
+    for r in rollins[1:]:
+        same = (r.env is first.env and r.network == first.network and r.size == first.size
+                and r.terminations == first.terminations)
+        if not same or jax.tree.structure(r.params) != jax.tree.structure(first.params):
+            raise ValueError("the roll-in members of a sweep must share the env, the BC network's sizes, the pool size "
+                             "and terminations (only the BC params may differ)")
+    return first
 
 
 def make_sweep(cfg, env, expert, reset_buffers: list, alphas: list) -> Sweep:
     """M learners of `cfg` on `env`: member i resets from reset_buffers[i] (None = start states)
     with probability alphas[i]. Seeds are the keys given to `init`."""
-    _check_members(reset_buffers, alphas)
+    rollin = _check_members(reset_buffers, alphas)
     cfg = sweep_config(cfg)
     placeholder = start_placeholder(env)
-    stacked = ResetBuffer.stack([placeholder if b is None else b for b in reset_buffers])
+    fixed = [placeholder if b is None or isinstance(b, Rollin) else b for b in reset_buffers]
+    stacked = ResetBuffer.stack(fixed)
     alpha = jnp.asarray([a if b is not None else 0.0 for b, a in zip(reset_buffers, alphas)], jnp.float32)
+    bc_params = None if rollin is None else jax.tree.map(
+        lambda *xs: jnp.stack(xs), *[(b if isinstance(b, Rollin) else rollin).params for b in reset_buffers])
     template = loop.make(cfg, env, expert)  # sizes and the network: they do not depend on the resets
     members = len(reset_buffers)
 
-    def member(resets: ResetBuffer, alpha: jax.Array) -> loop.IRL:
+    def member(resets: ResetBuffer, alpha: jax.Array, params) -> loop.IRL:
+        if rollin is not None:
+            resets = dataclasses.replace(rollin, params=params)
         return loop.make(cfg, env, expert, resets=resets, alpha=alpha)
 
     def init(keys: jax.Array) -> SweepState:
         if keys.shape[0] != members:
             raise ValueError(f"init takes one key per member: {members}, got {keys.shape[0]}")
-        irl = jax.vmap(lambda k, r, a: member(r, a).init(k))(keys, stacked, alpha)
-        return SweepState(irl=irl, resets=stacked, alpha=alpha)
+        irl = jax.vmap(lambda k, r, a, p: member(r, a, p).init(k))(keys, stacked, alpha, bc_params)
+        return SweepState(irl=irl, resets=stacked, alpha=alpha, rollin=bc_params)
 
     def step_one(state: SweepState) -> tuple[SweepState, dict]:
-        irl, metrics = member(state.resets, state.alpha).step(state.irl)
+        irl, metrics = member(state.resets, state.alpha, state.rollin).step(state.irl)
         return state.replace(irl=irl), metrics
 
     return Sweep(init=init, step=jax.vmap(step_one), policy=jax.vmap(lambda s: template.policy(s.irl)),
