@@ -16,7 +16,6 @@ curves.png (IQM and 95% stratified-bootstrap interval over seeds per algorithm, 
 summary.json and summary.md (one table).
 """
 
-import dataclasses
 import datetime
 import json
 import logging
@@ -35,10 +34,11 @@ from guitar_jax.config import ALGOS, Config, ConfigError, config_from_dict, diff
 from guitar_jax.evaluate import make_evaluator, standard_error
 from guitar_jax.experiment import reference_returns, setup
 from guitar_jax.plots import comparison_curves
+from guitar_jax.policy import save_learners
 from guitar_jax.resets import Rollin
 from guitar_jax.run import _host, _summarise, check_finite, check_references, run_bc
 from guitar_jax.run_log import RunLog
-from guitar_jax.stats import iqm_interval
+from guitar_jax.stats import iqm, iqm_interval
 
 log = logging.getLogger("guitar_jax.run")
 
@@ -99,13 +99,18 @@ def new_comparison_dir(out: Path, cfgs: dict[str, Config]) -> Path:
     cfg = next(iter(cfgs.values()))
     stem = f"{datetime.date.today().isoformat()}-{cfg.env}-compare-s{cfg.seed}"
     path, n = Path(out) / stem, 1
+    while path.exists():
+        n += 1
+        path = Path(out) / f"{stem}-{n}"
+    return start_comparison(path, cfgs)
+
+
+def start_comparison(path: Path, cfgs: dict[str, Config]) -> Path:
+    """Creates the run folder `path` (new) with comparison.json, every algorithm's config."""
     try:
-        while path.exists():
-            n += 1
-            path = Path(out) / f"{stem}-{n}"
         path.mkdir(parents=True)
-    except OSError as err:
-        raise ConfigError(f"--out {out}: cannot create the run folder {path} ({err.strerror or err}); "
+    except OSError as err:  # read-only or full disk, below a file, no permission, already there
+        raise ConfigError(f"--out {path.parent}: cannot create the run folder {path} ({err.strerror or err}); "
                           f"choose a writable folder with --out") from err
     (path / "comparison.json").write_text(json.dumps({"algos": list(cfgs), "not_applicable": {},
                                                       "configs": {a: c.to_dict() for a, c in cfgs.items()}}, indent=2))
@@ -122,11 +127,13 @@ def _experiments(cfgs: dict[str, Config]) -> tuple[dict, dict]:
             skipped[algo] = str(err)
             log.info("%s is not applicable on %s: %s", algo, cfg.env, err)
             continue
-        if isinstance(exp.resets, Rollin):
-            raise ConfigError(f"{algo} on {cfg.env} resets into BC roll-ins (reset_mode=bc_rollin), a pool each outer "
-                              f"iteration redraws, which a comparison program cannot hold yet; run it alone "
-                              f"(--algo {algo}) or pass --set reset_mode=state")
         runs[algo] = exp
+    kinds = {a: isinstance(e.resets, Rollin) for a, e in runs.items() if a not in BC_ALGOS and e.resets is not None}
+    if len(set(kinds.values())) > 1:
+        rollin = ", ".join(a for a, k in kinds.items() if k)
+        raise ConfigError(f"{rollin} reset{'s' if ',' not in rollin else ''} into BC roll-ins and "
+                          f"{', '.join(a for a, k in kinds.items() if not k)} into fixed states: one comparison program "
+                          f"holds one kind; pass --set reset_mode=state or reset_mode=bc_rollin for all, or run them apart")
     return runs, skipped
 
 
@@ -165,17 +172,18 @@ def train(cfgs: dict[str, Config], run_dir: Path, *, time_budget: float | None =
         finals[algo] = _stats(run_bc(cfgs[algo], runs[algo], bc_log, k_init)["eval/returns"])
         bc_log.close()
 
-    stopped_by, planned, env_steps = "steps", 0, 0
+    stopped_by, planned, env_steps, wall_before = "steps", 0, 0, 0.0
     if learners:
-        stopped_by, planned, env_steps, curves, last = _train_learners(
+        stopped_by, planned, env_steps, curves, last, wall_before = _train_learners(
             base, learners, runs, run_dir, k_init, k_eval, t_start, time_budget, progress, logger)
-        finals.update({a: _stats(last[a]) for a in learners if last.get(a) is not None})
+        finals.update({a: {**_stats(last[a]), "to_90pct_pi_star": to_fraction_of_pi_star(*curves[a], references)}
+                       for a in learners if last.get(a) is not None})
     comparison_curves(run_dir, curves, {a: finals[a] for a in finals if a in BC_ALGOS}, references,
                       f"{', '.join(runs)} on {base.env} ({base.preset} preset, {seeds} seeds)")
     summary = {"env": base.env, "preset": base.preset, "solver": base.solver, "seeds": seeds,
                "finished": stopped_by == "steps", "stopped_by": stopped_by, "env_steps": env_steps,
                "planned_env_steps": planned, "algorithms": finals, "not_applicable": skipped,
-               "references": references, "wall_clock_s": time.time() - t_start,
+               "references": references, "wall_clock_s": wall_before + time.time() - t_start,
                "devices": [d.device_kind for d in jax.devices()]}
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     (run_dir / "summary.md").write_text(summary_table(summary))
@@ -205,7 +213,7 @@ def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time
 
     ckpt_dir = run_dir / "checkpoints"
     latest = checkpoint.latest(ckpt_dir) if ckpt_dir.exists() else None
-    done, last, curves = 0, {}, {a: ([], []) for a in learners}
+    done, last, curves, wall_before = 0, {}, {a: ([], [], []) for a in learners}, 0.0
     if latest is not None:  # the learner states only: the reset buffers are the config's, rebuilt above
         done = checkpoint.step_of(latest)
         states = states.replace(irl=checkpoint.restore(latest, states.irl))
@@ -214,9 +222,10 @@ def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time
             kept = (run_dir / a / "metrics.jsonl").read_text().splitlines()[:done]
             (run_dir / a / "metrics.jsonl").write_text("".join(line + "\n" for line in kept))
             for row in map(json.loads, kept):
-                curves[a][0].append(row["train/env_steps"])
-                curves[a][1].append(row["eval/returns"])
+                for column, name in zip(curves[a], ("train/env_steps", "eval/returns", "time/wall_s")):
+                    column.append(row[name])
                 last[a] = row["eval/returns"]
+                wall_before = row["time/wall_s"]  # a resumed run's wall-clock goes on from its earlier calls'
     log.info("training %d learners (%s x %d seeds) in one program on %d device(s): %s env steps each in %d "
              "evaluation periods%s", sweep.members, ", ".join(learners), seeds, len(devices),
              f"{n_evals * per_period:,}", n_evals, f" ({done} done)" if done else "")
@@ -237,11 +246,13 @@ def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time
             returns = np.asarray(ev["eval/return"])[idx]
             row.update({"train/env_steps": steps, "eval/return": float(np.mean(returns)), "eval/returns": _host(returns),
                         "eval/success": float(np.mean(np.asarray(ev["eval/success"])[idx])), "time/chunk_s": elapsed,
-                        "time/wall_s": time.time() - t_start,
+                        "time/wall_s": wall_before + time.time() - t_start,
                         "time/env_steps_per_s": per_period * sweep.members / elapsed})
             logs[a].write(row)
-            curves[a][0].append(steps)
-            curves[a][1].append(row["eval/returns"])
+            save_learners(run_dir / a, sweep.network, jax.tree.map(lambda x: x[np.asarray(idx)], policies),
+                          {"env": base.env, "algo": a, "seed": base.seed, "env_steps": steps})
+            for column, name in zip(curves[a], ("train/env_steps", "eval/returns", "time/wall_s")):
+                column.append(row[name])
             last[a] = row["eval/returns"]
         out_of_time = time_budget is not None and i + 1 < n_evals and time.time() - t_start + elapsed > time_budget
         if (i + 1) % base.checkpoint_every == 0 or i + 1 == n_evals or out_of_time:
@@ -254,8 +265,24 @@ def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time
     bar.close()
     for a in learners:
         logs[a].close()
-    curves = {a: (np.asarray(s), np.asarray(r, np.float64).reshape(len(s), -1)) for a, (s, r) in curves.items() if s}
-    return stopped_by, n_evals * per_period, (int(curves[learners[0]][0][-1]) if curves else 0), curves, last
+    curves = {a: (np.asarray(s), np.asarray(r, np.float64).reshape(len(s), -1), np.asarray(w))
+              for a, (s, r, w) in curves.items() if s}
+    return (stopped_by, n_evals * per_period, (int(curves[learners[0]][0][-1]) if curves else 0), curves, last,
+            wall_before)
+
+
+def to_fraction_of_pi_star(steps, returns, walls, references: dict, fraction: float = 0.9) -> dict | None:
+    """The first evaluation whose IQM over seeds reaches `fraction` of pi*'s normalised score,
+    (R - random) / (pi* - random): {"env_steps", "wall_s"} (wall_s: the shared program's wall-clock
+    then, setup and compiles included), or None where it never does (or pi* is not above random)."""
+    pi_star, random = references.get("pi*"), references.get("random")
+    if pi_star is None or random is None or not pi_star > random:
+        return None
+    target = random + fraction * (pi_star - random)
+    for step, scores, wall in zip(steps, returns, walls):
+        if iqm(scores) >= target:
+            return {"env_steps": int(step), "wall_s": float(wall)}
+    return None
 
 
 def summary_table(summary: dict) -> str:
@@ -263,12 +290,18 @@ def summary_table(summary: dict) -> str:
     refs = summary["references"]
     lines = [f"# {summary['env']}: {summary['preset']} preset, {summary['seeds']} seeds, "
              f"{summary['env_steps']:,} env steps per learner{'' if summary['finished'] else ' (stopped early)'}", "",
-             "| algorithm | IQM [95% CI] | mean +- s.e. | per seed |", "| --- | --- | --- | --- |"]
+             "| algorithm | IQM [95% CI] | mean +- s.e. | per seed | env steps to 90% of pi* | wall-clock then |",
+             "| --- | --- | --- | --- | --- | --- |"]
     for algo, s in summary["algorithms"].items():
         lo, hi = s["iqm_ci95"]
+        reached = s.get("to_90pct_pi_star")
+        to_target = ("offline" if algo in BC_ALGOS else "not reached") if reached is None else \
+            f"{reached['env_steps']:,} | {reached['wall_s'] / 60:.1f} min"
         lines.append(f"| {algo} | {s['iqm']:.1f} [{lo:.1f}, {hi:.1f}] | {s['mean']:.1f} +- {s['se']:.1f} | "
-                     f"{', '.join(f'{r:.0f}' for r in s['returns'])} |")
+                     f"{', '.join(f'{r:.0f}' for r in s['returns'])} | {to_target}{' |' if reached is None else ''} |")
     for algo, why in summary["not_applicable"].items():
-        lines.append(f"| {algo} | not applicable | {why.split(':')[0]} | |")
+        lines.append(f"| {algo} | not applicable | {why.split(':')[0]} | | | |")
     shown = ", ".join(f"{k} {v:.1f}" for k, v in refs.items() if v is not None)
-    return "\n".join(lines + ["", f"References (ground-truth return on the learner env): {shown}.", ""])
+    cards = ", ".join(sorted(set(summary.get("devices", [])))) or "unknown"
+    return "\n".join(lines + ["", f"References (ground-truth return on the learner env): {shown}.",
+                               f"Wall-clock {summary['wall_clock_s'] / 60:.1f} min on {cards} (every call of the run).", ""])

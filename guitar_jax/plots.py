@@ -41,32 +41,36 @@ def learning_curve(run_dir: Path, references: dict[str, float], title: str) -> P
 
 
 def comparison_curves(run_dir: Path, curves: dict, offline: dict, references: dict[str, float], title: str) -> Path:
-    """curves.png of a comparison run: per algorithm the IQM over seeds against env steps with its
-    95% stratified-bootstrap interval (rliable, guitar_jax/stats.py); offline baselines (BC) as
-    horizontal lines with their interval, references as dashed lines.
+    """curves.png of a comparison run, two panels: per algorithm the IQM over seeds with its 95%
+    stratified-bootstrap interval (rliable, guitar_jax/stats.py) against env steps per learner and
+    against the run's wall-clock (one program trains every member: they share it); offline
+    baselines (BC) as horizontal lines with their interval, references as dashed lines.
 
-    curves: {algo: (env steps [P], returns [P, seeds])}; offline: {algo: {"iqm", "iqm_ci95"}}."""
+    curves: {algo: (env steps [P], returns [P, seeds], wall-clock s [P])}; offline: {algo: {"iqm", "iqm_ci95"}}."""
     from guitar_jax.stats import iqm_curve  # rliable's import is slow; only comparison runs need it
 
-    fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    for n, (algo, (steps, returns)) in enumerate(curves.items()):
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True)
+    for n, (algo, (steps, returns, walls)) in enumerate(curves.items()):
         point, lo, hi = iqm_curve(np.asarray(returns).T)
-        ax.plot(steps, point, color=f"C{n}", label=f"{algo} (IQM, {returns.shape[1]} seeds)")
-        ax.fill_between(steps, lo, hi, color=f"C{n}", alpha=0.2)
-    for n, (algo, s) in enumerate(offline.items(), start=len(curves)):
-        ax.axhline(s["iqm"], color=f"C{n}", linestyle="-.", label=f"{algo} ({s['iqm']:.0f})")
-        ax.axhspan(*s["iqm_ci95"], color=f"C{n}", alpha=0.1)
+        for ax, x in zip(axes, (steps, np.asarray(walls) / 60)):
+            ax.plot(x, point, color=f"C{n}", label=f"{algo} (IQM, {returns.shape[1]} seeds)")
+            ax.fill_between(x, lo, hi, color=f"C{n}", alpha=0.2)
     styles = {"expert": ("k", "--"), "pi*": ("C7", "--"), "random": ("C3", ":")}
-    for name, value in references.items():
-        if name == "bc" or value is None or not np.isfinite(value):
-            continue
-        color, ls = styles.get(name, ("gray", "-."))
-        ax.axhline(value, color=color, linestyle=ls, linewidth=1, label=f"{name} ({value:.0f})")
-    ax.set_xlabel("env steps per learner")
-    ax.set_ylabel("ground-truth return")
-    ax.set_title(title, fontsize=9)
-    ax.legend(loc="best", fontsize=7)
-    ax.grid(alpha=0.3)
+    for ax in axes:
+        for n, (algo, s) in enumerate(offline.items(), start=len(curves)):
+            ax.axhline(s["iqm"], color=f"C{n}", linestyle="-.", label=f"{algo} ({s['iqm']:.0f})")
+            ax.axhspan(*s["iqm_ci95"], color=f"C{n}", alpha=0.1)
+        for name, value in references.items():
+            if name == "bc" or value is None or not np.isfinite(value):
+                continue
+            color, ls = styles.get(name, ("gray", "-."))
+            ax.axhline(value, color=color, linestyle=ls, linewidth=1, label=f"{name} ({value:.0f})")
+        ax.grid(alpha=0.3)
+    axes[0].set_xlabel("env steps per learner")
+    axes[1].set_xlabel("wall-clock of the run (min, setup and compiles included)")
+    axes[0].set_ylabel("ground-truth return")
+    axes[0].legend(loc="best", fontsize=7)
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     path = Path(run_dir) / "curves.png"
     fig.savefig(path, dpi=120)

@@ -175,6 +175,17 @@ def save_policy(path: str | Path, network: PolicyNetwork, params: PolicyParams, 
     tmp.replace(path)
 
 
+def save_learners(folder: str | Path, network: PolicyNetwork, params: PolicyParams, meta: dict) -> None:
+    """The learners of a run, params with leaves [seeds, ...], as folder/policies/seed<i>.msgpack
+    (each one file `load_policy` reads; meta gets its seed). Rewritten at every evaluation, so a
+    run folder always holds its learners' latest policies for `python -m guitar_jax.render`."""
+    out = Path(folder) / "policies"
+    out.mkdir(parents=True, exist_ok=True)
+    params = jax.device_get(params)
+    for i in range(jax.tree.leaves(params)[0].shape[0]):
+        save_policy(out / f"seed{i}.msgpack", network, jax.tree.map(lambda x: x[i], params), {**meta, "seed_index": i})
+
+
 def load_policy(path: str | Path) -> tuple[PolicyNetwork, PolicyParams, dict]:
     """Reads a file written by `save_policy`: (network, params, meta)."""
     path = Path(path)

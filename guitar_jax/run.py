@@ -32,6 +32,7 @@ from guitar_jax.experiment import bc_policy, reference_returns, setup
 from guitar_jax.irl.loop import auto_reset_mode
 from guitar_jax.paths import cache_dir
 from guitar_jax.plots import learning_curve
+from guitar_jax.policy import save_learners
 from guitar_jax.run_log import LOGGERS, RunLog
 
 log = logging.getLogger("guitar_jax.run")  # not __name__: that is "__main__" under python -m
@@ -258,6 +259,8 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
                         "time/env_steps_per_s": per_eval * algo.env_steps_per_iteration * cfg.seeds / elapsed})
             evals.append(row)
             run_log.write(row)
+            save_learners(run_dir, algo.network, policies, {"env": cfg.env, "algo": cfg.algo, "seed": cfg.seed,
+                                                           "env_steps": row["train/env_steps"]})
             out_of_time = (time_budget is not None and i + 1 < n_evals
                            and time.time() - t_start + elapsed > time_budget)
             if (i + 1) % cfg.checkpoint_every == 0 or i + 1 == n_evals or out_of_time:

@@ -43,6 +43,27 @@ def test_iqm_interval_is_rliables():
     assert point == pytest.approx(3.0) and lo <= point <= hi and hi < 100.0
 
 
+def test_steps_to_90_percent_of_pi_star_reads_the_iqm_curve():
+    """random 0, pi* 100: the target is 90. IQM of 5 seeds = mean of the middle 3: at the second
+    evaluation (80, 90, 95, 99, 0) it is 88.3 (not yet), at the third (89, 90, 91, 0, 200) 90.0."""
+    steps, walls = [10, 20, 30], [60.0, 120.0, 180.0]
+    returns = [[0, 0, 0, 0, 0], [80, 90, 95, 99, 0], [89, 90, 91, 0, 200]]
+    refs = {"pi*": 100.0, "random": 0.0, "expert": 120.0}
+    assert compare.to_fraction_of_pi_star(steps, returns, walls, refs) == {"env_steps": 30, "wall_s": 180.0}
+    assert compare.to_fraction_of_pi_star(steps, returns, walls, {**refs, "pi*": 200.0}) is None
+    assert compare.to_fraction_of_pi_star(steps, returns, walls, {**refs, "pi*": -1.0}) is None  # pi* below random
+    table = compare.summary_table({
+        "env": "pointmass", "preset": "cpu", "seeds": 5, "env_steps": 30, "finished": True, "devices": ["cpu"],
+        "wall_clock_s": 200.0, "not_applicable": {"filter": "cannot be reset into another body: ..."}, "references": refs,
+        "algorithms": {"guitar": {"iqm": 90.0, "iqm_ci95": [80.0, 95.0], "mean": 76.0, "se": 30.0,
+                                  "returns": returns[2], "to_90pct_pi_star": {"env_steps": 30, "wall_s": 180.0}},
+                       "mm": {"iqm": 10.0, "iqm_ci95": [0.0, 20.0], "mean": 10.0, "se": 5.0, "returns": [10] * 5,
+                              "to_90pct_pi_star": None}}})
+    rows = {line.split("|")[1].strip(): line.count("|") for line in table.splitlines() if line.startswith("| ")}
+    assert len(set(rows.values())) == 1  # every row has the header's columns
+    assert "| 30 | 3.0 min |" in table and "| not reached |" in table and "3.3 min on cpu" in table
+
+
 @pytest.mark.slow
 def test_comparison_run_matches_runs_alone_and_writes_one_table(tmp_path, monkeypatch, capsys):
     """mm,guitar,bc on pointmass, 2 seeds, stopped by --time-budget and resumed: one program for mm
@@ -57,13 +78,16 @@ def test_comparison_run_matches_runs_alone_and_writes_one_table(tmp_path, monkey
     assert len((run_dir / "mm" / "metrics.jsonl").read_text().splitlines()) == 1
     assert run_lib.main(["--resume", str(run_dir), "--no-progress"]) == 0
     for name in ("comparison.json", "references.json", "curves.png", "summary.json", "summary.md",
-                 "mm/metrics.jsonl", "guitar/metrics.jsonl", "bc/metrics.jsonl"):
+                 "mm/metrics.jsonl", "guitar/metrics.jsonl", "bc/metrics.jsonl", "mm/policies/seed1.msgpack",
+                 "guitar/policies/seed0.msgpack"):
         assert (run_dir / name).is_file(), name
     summary = json.loads((run_dir / "summary.json").read_text())
     assert set(summary["algorithms"]) == {"mm", "guitar", "bc"} and summary["finished"]
     table = (run_dir / "summary.md").read_text()
     assert all(f"| {a} |" in table for a in ("mm", "guitar", "bc"))
-    swept = [json.loads(line)["eval/returns"] for line in (run_dir / "mm" / "metrics.jsonl").read_text().splitlines()]
+    mm_rows = [json.loads(line) for line in (run_dir / "mm" / "metrics.jsonl").read_text().splitlines()]
+    swept = [row["eval/returns"] for row in mm_rows]
+    assert mm_rows[0]["time/wall_s"] < mm_rows[1]["time/wall_s"] <= summary["wall_clock_s"]  # counts both calls
 
     assert run_lib.main(CLI + ["--algo", "mm", "--out", str(tmp_path / "alone")]) == 0
     alone_dir = next((tmp_path / "alone").iterdir())

@@ -14,6 +14,7 @@ from guitar_jax import run as run_lib
 from guitar_jax.config import ConfigError, load_config
 from guitar_jax.evaluate import make_evaluator
 from guitar_jax.irl.loop import auto_reset_mode
+from guitar_jax.policy import load_policy
 
 from cli_helpers import read_scalars
 
@@ -173,6 +174,15 @@ def test_paper_preset_sac_runs_through_its_warm_up(tmp_path, pointmass_data):
         assert scalars[("eval/return", row["train/env_steps"])] == pytest.approx(row["eval/return"], rel=1e-6)
     assert not np.isfinite(rows[0]["train/critic_loss"])  # the first evaluation comes before learning_starts
     assert all(np.isfinite(r["train/critic_loss"]) and r["train/grad_steps"] > 0 for r in rows[1:])
+    # The run folder holds the last evaluation's learner (python -m guitar_jax.render reads it): the
+    # same policy, evaluated with that evaluation's key, gives the logged return.
+    network, params, meta = load_policy(tmp_path / "policies" / "seed0.msgpack")
+    assert meta["env_steps"] == rows[-1]["train/env_steps"] and meta["algo"] == "guitar"
+    k_eval = jax.random.split(jax.random.key(cfg.seed), 4)[3]
+    key = jax.random.split(jax.random.fold_in(k_eval, len(rows) - 1), cfg.seeds)[0]
+    env = run_lib._program(cfg)[0].env
+    ret = make_evaluator(env, network, cfg.eval_episodes)(params, key)["eval/return"]
+    assert float(ret) == pytest.approx(rows[-1]["eval/returns"][0], rel=1e-5)
 
 
 @pytest.mark.slow
