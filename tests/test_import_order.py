@@ -24,7 +24,7 @@ LEVELS = [
     ("agents", ["guitar_jax.agents", "guitar_jax.evaluate"]),
     ("irl", ["guitar_jax.irl", "guitar_jax.experts"]),
     ("experiment", ["guitar_jax.experiment"]),
-    ("run", ["guitar_jax.run", "guitar_jax.compare"]),
+    ("run", ["guitar_jax.run", "guitar_jax.compare", "guitar_jax.render", "guitar_jax.experiments"]),
     ("face", ["guitar_jax"]),
 ]
 
