@@ -1,0 +1,105 @@
+"""python -m guitar_jax.render: a run's learner beside the expert and pi* in one video, and what it refuses.
+
+The run folder is made without training: pointmass's config and its shipped pi* saved as the
+learner of seed 0, so the three panels are one policy acting from one start state.
+"""
+
+import json
+
+import imageio.v3 as iio
+import jax
+import mujoco
+import numpy as np
+import pytest
+from PIL import Image
+
+from guitar_jax import render
+from guitar_jax.config import load_config
+from guitar_jax.data import load_named_policy
+from guitar_jax.policy import save_learners
+
+from cli_helpers import cli_error
+
+LABEL_ROWS = 20  # the text label sits above this row; the scene is below
+
+
+@pytest.fixture(scope="module")
+def gl():
+    """MuJoCo's renderer under render.py's MUJOCO_GL (egl unless set): skipped, naming why, without it."""
+    try:
+        render.make_renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16).close()
+    except render.RenderError as err:
+        pytest.skip(f"no OpenGL backend for MuJoCo: {err}")
+
+
+def make_run(folder, seeds: int = 1):
+    """A run folder as guitar_jax.run writes one, its learners pointmass's pi*."""
+    cfg = load_config("guitar", "pointmass", "cpu")
+    folder.mkdir()
+    (folder / "config.json").write_text(cfg.to_json())
+    pi_star = load_named_policy(cfg.realizable_policy)
+    params = jax.tree.map(lambda x: np.stack([np.asarray(x)] * seeds), pi_star.params)
+    save_learners(folder, pi_star.network, params, {"env": cfg.env, "algo": cfg.algo, "seed": cfg.seed, "env_steps": 0})
+    return cfg
+
+
+@pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")  # imageio reads the MP4 through an ffmpeg subprocess
+def test_learner_expert_and_pi_star_side_by_side(gl, tmp_path, capsys):
+    run = tmp_path / "run"
+    make_run(run)
+    out = tmp_path / "v.mp4"
+    assert render.main([str(run), "--steps", "8", "--out", str(out)]) == 0
+    assert f"video: {out}" in capsys.readouterr().out
+    video = iio.imread(out, index=None)
+    assert video.shape == (8, 240, 3 * 320, 3)
+    panels = [p[:, LABEL_ROWS:].astype(np.int16) for p in np.split(video, 3, axis=2)]
+    for panel in panels:  # each frame of each panel shows something: not one colour
+        assert (panel.reshape(8, -1).max(1) - panel.reshape(8, -1).min(1) > 50).all()
+    # One policy from one start state: the scenes agree up to the codec, and the point mass moves.
+    assert np.abs(panels[0] - panels[2]).mean() < 1.0 and np.abs(panels[1] - panels[2]).mean() < 1.0
+    assert np.abs(panels[0][0] - panels[0][-1]).max() > 50
+
+    # GIF at other sizes, real time by default: the point mass's dt is 0.1 s, so 100 ms a frame.
+    gif = tmp_path / "v.gif"
+    assert render.main([str(run), "--steps", "8", "--width", "160", "--height", "120", "--out", str(gif)]) == 0
+    assert iio.imread(gif, index=None).shape == (8, 120, 3 * 160, 3)
+    with Image.open(gif) as image:
+        assert image.info["duration"] == 100
+
+
+def make_comparison(folder):
+    """A comparison folder: comparison.json and guitar's policies (mm has none)."""
+    cfg = load_config("guitar", "pointmass", "cpu")
+    folder.mkdir()
+    configs = {a: load_config(a, "pointmass", "cpu").to_dict() for a in ("guitar", "mm", "bc")}
+    (folder / "comparison.json").write_text(json.dumps({"algos": list(configs), "not_applicable": {},
+                                                        "configs": configs}))
+    (folder / "config.json").write_text(cfg.to_json())
+    make_run(folder / "guitar")
+
+
+@pytest.mark.parametrize("case, argv, expected", [
+    ("empty", [], "{run}: no config.json or comparison.json there; pass a run folder written by python -m guitar_jax.run"),
+    ("config only", [], "{run}: no policies/ folder"),
+    ("one seed", ["--seed", "3"], "--seed 3: {run}/policies holds 1 seed(s); pass --seed 0"),
+    ("comparison", ["--algo", "mm"], "--algo mm: {run} holds policies of guitar; pass one of those"),
+    ("one seed", ["--algo", "mm"], "--algo mm: {run} is a run of guitar alone; --algo picks an algorithm of a comparison"),
+    ("one seed", ["--out", "x.avi"], "--out x.avi: the video is written as MP4 or GIF"),
+    ("one seed", ["--steps", "101"], "--steps 101: an episode has 100 steps here; pass 1 to 100"),
+])
+def test_bad_input_is_named_with_its_fix(tmp_path, capsys, case, argv, expected):
+    """Exit code 2 and one error line that names the folder or option and what to pass; no traceback."""
+    run = tmp_path / "run"
+    if case == "empty":
+        run.mkdir()
+    elif case == "config only":
+        run.mkdir()
+        (run / "config.json").write_text(load_config("guitar", "pointmass", "cpu").to_json())
+    elif case == "one seed":
+        make_run(run)
+    else:
+        make_comparison(run)
+    assert render.main([str(run), *argv]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert cli_error(captured.err).startswith("error: " + expected.format(run=run))
