@@ -38,7 +38,7 @@ import numpy as np
 
 import guitar_jax as gj
 from guitar_jax import checkpoint
-from guitar_jax.config import load_config
+from guitar_jax.config import load_config, parse_sets
 from guitar_jax.evaluate import make_evaluator
 
 try:
@@ -55,8 +55,9 @@ PAPER_SIZES = {"sac.learning_starts": 0, "sac.buffer_size": 100_000}
 CPU_SMALL = {"disc_every": 640, "learner_trajectories": 1}
 
 
-def make_config(env_name: str, small: bool):
-    return load_config("guitar", env=env_name, preset="paper", overrides={**PAPER_SIZES, **(CPU_SMALL if small else {})})
+def make_config(env_name: str, small: bool, extra: dict | None = None):
+    overrides = {**PAPER_SIZES, **(CPU_SMALL if small else {}), **(extra or {})}
+    return load_config("guitar", env=env_name, preset="paper", overrides=overrides)
 
 
 def members(learners: int, buffer, alpha: float = 0.5):
@@ -145,8 +146,8 @@ def device_counts() -> list[int]:
 
 
 def measure(env_name: str = ENV, learners=(1, 2, 4), small: bool = True, repeats: int = 2, warmup: int = 1,
-            log_to: Path | None = None) -> dict:
-    cfg = make_config(env_name, small)
+            log_to: Path | None = None, extra: dict | None = None) -> dict:
+    cfg = make_config(env_name, small, extra)
     env = gj.make_env(env_name)
     expert, buffer = synthetic_expert(env), reset_buffer(env)
     one = jax.devices()[:1]
@@ -158,7 +159,7 @@ def measure(env_name: str = ENV, learners=(1, 2, 4), small: bool = True, repeats
         done = [r for r in rows if r["learners"] == m and r["devices"] == d]
         by_devices.append(done[0] if done else measure_one(cfg, env, expert, buffer, m, jax.devices()[:d], repeats,
                                                            warmup, overhead=False, log_to=log_to))
-    return {"env": env_name, "small": small, "overrides": {**PAPER_SIZES, **(CPU_SMALL if small else {})},
+    return {"env": env_name, "small": small, "overrides": {**PAPER_SIZES, **(CPU_SMALL if small else {}), **(extra or {})},
             "num_envs": cfg.num_envs, "train_freq": cfg.sac.train_freq, "grad_steps": cfg.sac.grad_steps,
             "disc_every": cfg.disc_every, "learner_trajectories": cfg.learner_trajectories, "repeats": repeats,
             "eval_every": cfg.eval_every, "checkpoint_every": cfg.checkpoint_every,
@@ -174,11 +175,14 @@ def main(argv=None):
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--warmup", type=int, default=1, help="untimed calls before the timed ones (the step is "
                    "compiled ahead, so 0 times the first call, with its allocations)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a config override, e.g. the 16 x 4 layout: --set num_envs=16 --set sac.train_freq=4")
     p.add_argument("--log", type=Path, default=None, help="append each row to this JSON-lines file as it is measured")
     args = p.parse_args(argv)
     cpu = jax.default_backend() == "cpu"
     learners = args.learners or ([1, 2, 4] if cpu else [1, 5, 15, 30])
-    res = measure(args.env, learners, cpu if args.small is None else args.small, args.repeats, args.warmup, args.log)
+    res = measure(args.env, learners, cpu if args.small is None else args.small, args.repeats, args.warmup, args.log,
+                  parse_sets(args.set))
     print(f"wrote {write_result('sweep', res)} on {machine()}")
 
 

@@ -53,8 +53,9 @@ case $what in
             --steps "${TTT_STEPS:-300000000}" --seeds 1 --time-budget $((limit - 60)) --out "$OUT/runs") ;;
   # ${SWEEP_LEARNERS}: learners per program, one process each, in order (default 1 30 5 15: the ends first,
   # so a call cut short still holds the trend); rows go to $OUT/results/sweep.jsonl as each finishes.
+  # ${SWEEP_SETS}: config overrides, e.g. "--set num_envs=16 --set sac.train_freq=4" (the 16 x 4 layout).
   sweep) cmd=(bash -c "for m in ${SWEEP_LEARNERS:-1 30 5 15}; do python3 -u benchmarks/sweep.py --no-small --learners \$m \
-      --repeats ${SWEEP_REPEATS:-1} --warmup ${SWEEP_WARMUP:-0} --log $OUT/results/sweep.jsonl; done") ;;
+      --repeats ${SWEEP_REPEATS:-1} --warmup ${SWEEP_WARMUP:-0} --log $OUT/results/sweep.jsonl ${SWEEP_SETS:-}; done") ;;
   paper) cmd=(python3 -u -m guitar_jax.run --env humanoid_long_thigh --preset paper --steps "${PAPER_STEPS:-1000000}"
               --time-budget $((limit - 60))
               --out "$OUT/runs") ;;
