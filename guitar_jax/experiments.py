@@ -83,15 +83,16 @@ def run(figure: Figure, out: Path, *, time_budget: float | None = None, extra: d
     """Runs (or resumes) every setting of `figure` under out/<name>/; returns {setting: summary or state}."""
     from guitar_jax import compare
 
-    t0, root, results = time.time(), Path(out) / figure.name, {}
+    t0, root, results, ran = time.time(), Path(out) / figure.name, {}, False
     root.mkdir(parents=True, exist_ok=True)
     for setting in figure.settings:
         folder = root / setting
         state = _state(folder)
-        left = None if time_budget is None else time_budget - (time.time() - t0)
+        # As run.py's budget, a call makes progress: its first setting runs at least one evaluation period.
+        left = None if time_budget is None else max(time_budget - (time.time() - t0), 1e-9)
         if state == "finished":
             log.info("%s: %s is finished (%s); kept", figure.name, setting, folder)
-        elif left is not None and left <= 0:
+        elif ran and left is not None and time.time() - t0 >= time_budget:
             log.info("%s: no time left for %s; run the command again to go on", figure.name, setting)
             results[setting] = "not started" if state == "new" else "stopped"
             continue
@@ -104,6 +105,7 @@ def run(figure: Figure, out: Path, *, time_budget: float | None = None, extra: d
                 cfgs = {a: config_from_dict(c, source=f"{folder}/comparison.json") for a, c in saved["configs"].items()}
             log.info("%s: %s %s (%s)", figure.name, "resuming" if state == "stopped" else "running", setting, folder)
             compare.train(cfgs, folder, time_budget=left, progress=progress)
+            ran = True
         results[setting] = json.loads((folder / "summary.json").read_text())
     (root / "summary.md").write_text(figure_table(figure, results, extra))
     return results

@@ -48,9 +48,9 @@ def test_unknown_figures_and_keys_are_named(tmp_path, monkeypatch, capsys):
 
 @pytest.mark.slow
 def test_a_figure_stops_on_its_budget_and_the_same_command_finishes_it(tmp_path, monkeypatch):
-    """A figure on pointmass: the first call's budget ends inside its setting (stopped after the
-    first evaluation, checkpointed); the same call again resumes and finishes it, and writes the
-    figure's table; a third call keeps the finished setting instead of running it again."""
+    """A figure on pointmass: the first call's budget (spent before it starts) still runs one
+    evaluation period, as run.py's, then stops with a checkpoint; the same call again resumes and
+    finishes it and writes the figure's table; a third keeps the finished setting, not rerun."""
     monkeypatch.setattr(run_lib, "prefer_eigen_dots", lambda: None)
     small = {"num_envs": 64, "disc_every": 10_240, "eval_every": 10_240, "total_env_steps": 20_480,
              "eval_episodes": 4, "reference_episodes": 4, "disc.batch_size": 512, "bc.steps": 500}
