@@ -221,7 +221,10 @@ def test_bc_rollin_buffer_on_a_goal_free_env():
     env = gj.make_env("ant")
     network = PolicyNetwork(env.observation_size, env.action_size, (32, 32))
     params = network.init(jax.random.key(0))
-    buf = from_rollin(env, network, params, num_states=64, key=jax.random.key(1))
+    # terminations=False: this untrained policy's sampled actions take the torso out of the healthy
+    # range within tens of steps, and a roll-in that falls before its t resets to t = 0 (62 of 64
+    # slots did), which test_rollin.py covers; here every slot hands over its own t.
+    buf = from_rollin(env, network, params, num_states=64, key=jax.random.key(1), terminations=False)
     assert np.asarray(buf.qpos).shape == (64, env.sys.nq) and np.asarray(buf.qvel).shape == (64, env.sys.nv)
     assert np.asarray(buf.goal).shape == (64, 0)
     t = np.asarray(buf.t)
