@@ -116,9 +116,10 @@ def swept(cfg, env, expert, distributions, keys, iterations, devices=None):
 @pytest.mark.slow
 def test_each_member_of_a_sweep_equals_its_run_alone(env):
     """MM + GUITAR x 2 seeds in one program: each (algorithm, seed) gives the metrics of the same
-    algorithm run alone by irl.make, vmapped over seeds as run.py does: over its 2 seeds (first
-    iteration to 1e-5, then within float32 drift), and over 4 seeds (the sweep's batch shape:
-    the seeds repeated) to 1e-6 in both iterations."""
+    algorithm run alone by irl.make, vmapped over seeds as run.py does, in the sweep's batch shape
+    (4 seeds: its 2 seeds repeated), to 1e-6 in both iterations. (Against 2 seeds alone it agrees
+    within float32 drift, as test_rollin_members_equal_their_runs_alone and the 2-device test
+    check across batch shapes; that comparison was dropped here for its 2 compiles, ~130 s.)"""
     from guitar_jax.data import get_dataset
 
     expert, offline = get_dataset("pointmass_expert"), get_dataset("pointmass_offline")
@@ -129,15 +130,12 @@ def test_each_member_of_a_sweep_equals_its_run_alone(env):
     assert labels == [("mm", 0), ("mm", 1), ("guitar", 0), ("guitar", 1)] and cfg.alpha > 0
     runs = {"mm": (small_config("mm", seeds=2), None), "guitar": (cfg, guitar)}
     for algo, (algo_cfg, resets) in runs.items():
-        two = alone(algo_cfg, env, expert, resets, keys, 2)
         four = alone(algo_cfg, env, expert, resets, jnp.concatenate([keys, keys]), 2)
-        assert set(sweep_metrics) == set(two)
+        assert set(sweep_metrics) == set(four)
         for m, (member_algo, seed) in enumerate(labels):
             if member_algo == algo:
                 got = {k: v[:, m] for k, v in sweep_metrics.items()}
-                assert_runs_close(got, {k: v[:, seed] for k, v in two.items()}, f"{algo} seed {seed}", False)
-                assert_runs_close(got, {k: v[:, m] for k, v in four.items()},
-                                  f"{algo} seed {seed} (4 seeds)", True)
+                assert_runs_close(got, {k: v[:, m] for k, v in four.items()}, f"{algo} seed {seed} (4 seeds)", True)
     # The algorithms do differ (so the equality above is not that of identical runs).
     assert abs(sweep_metrics["disc/loss"][-1, 0] - sweep_metrics["disc/loss"][-1, 2]) > 1e-3
 
