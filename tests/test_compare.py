@@ -6,9 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from guitar_jax import compare
+from guitar_jax import compare, experiments
 from guitar_jax import run as run_lib
-from guitar_jax.config import ConfigError, load_config
+from guitar_jax.config import ConfigError
 from guitar_jax.stats import iqm_interval
 
 SETS = {"num_envs": 64, "disc_every": 10_240, "eval_every": 20_480, "eval_episodes": 8, "reference_episodes": 8,
@@ -95,3 +95,27 @@ def test_comparison_run_matches_runs_alone_and_writes_one_table(tmp_path, monkey
     assert len(swept) == len(alone) == 2
     scale = max(1.0, float(np.max(np.abs(alone))))
     np.testing.assert_allclose(swept, alone, rtol=0, atol=0.02 * scale)
+
+
+@pytest.mark.slow
+def test_a_figure_stops_on_its_budget_and_the_same_command_finishes_it(tmp_path, monkeypatch):
+    """A figure on pointmass: the first call's budget (spent before it starts) still runs one
+    evaluation period, as run.py's, then stops with a checkpoint; the same call again resumes and
+    finishes it and writes the figure's table; a third keeps the finished setting, not rerun."""
+    monkeypatch.setattr(run_lib, "prefer_eigen_dots", lambda: None)
+    # The comparison test's sizes: in this file (one worker), its programs come from the compile cache.
+    small = {**SETS, "total_env_steps": 40_960}
+    figure = experiments.Figure(name="tiny", description="a test figure", settings=("pointmass",),
+                                algos=("mm", "guitar", "bc"), preset="cpu", seeds=2, set=small)
+    first = experiments.run(figure, tmp_path, time_budget=1e-6, progress=False)
+    assert first["pointmass"]["stopped_by"] == "time_budget" and not first["pointmass"]["finished"]
+    folder = tmp_path / "tiny" / "pointmass"
+    assert len((folder / "mm" / "metrics.jsonl").read_text().splitlines()) == 1
+    second = experiments.run(figure, tmp_path, progress=False)
+    assert second["pointmass"]["finished"]
+    rows = (folder / "guitar" / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(r)["train/env_steps"] for r in rows] == [20_480, 40_960]
+    table = (tmp_path / "tiny" / "summary.md").read_text()
+    assert "## pointmass" in table and "| guitar |" in table and "| bc |" in table
+    third = experiments.run(figure, tmp_path, progress=False)  # finished settings are kept, not rerun
+    assert third["pointmass"]["wall_clock_s"] == second["pointmass"]["wall_clock_s"]

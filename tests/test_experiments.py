@@ -1,11 +1,9 @@
-"""The figures' commands (guitar_jax/experiments.py, configs/experiments/*.toml)."""
-
-import json
+"""The figures' commands (guitar_jax/experiments.py, configs/experiments/*.toml). The end-to-end
+run of a figure is in test_compare.py, beside the comparison run whose compiled programs it reuses."""
 
 import pytest
 
 from guitar_jax import experiments
-from guitar_jax import run as run_lib
 from guitar_jax.config import ConfigError
 
 # The issue's figures: setting lists, algorithms, preset and seeds (the paper's protocol).
@@ -44,27 +42,3 @@ def test_unknown_figures_and_keys_are_named(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(experiments, "data_dir", lambda kind: tmp_path / kind)
     with pytest.raises(ConfigError, match="unknown keys seed; missing description"):
         experiments.load("x")
-
-
-@pytest.mark.slow
-def test_a_figure_stops_on_its_budget_and_the_same_command_finishes_it(tmp_path, monkeypatch):
-    """A figure on pointmass: the first call's budget (spent before it starts) still runs one
-    evaluation period, as run.py's, then stops with a checkpoint; the same call again resumes and
-    finishes it and writes the figure's table; a third keeps the finished setting, not rerun."""
-    monkeypatch.setattr(run_lib, "prefer_eigen_dots", lambda: None)
-    small = {"num_envs": 64, "disc_every": 10_240, "eval_every": 10_240, "total_env_steps": 20_480,
-             "eval_episodes": 4, "reference_episodes": 4, "disc.batch_size": 512, "bc.steps": 500}
-    figure = experiments.Figure(name="tiny", description="a test figure", settings=("pointmass",),
-                                algos=("mm", "guitar", "bc"), preset="cpu", seeds=2, set=small)
-    first = experiments.run(figure, tmp_path, time_budget=1e-6, progress=False)
-    assert first["pointmass"]["stopped_by"] == "time_budget" and not first["pointmass"]["finished"]
-    folder = tmp_path / "tiny" / "pointmass"
-    assert len((folder / "mm" / "metrics.jsonl").read_text().splitlines()) == 1
-    second = experiments.run(figure, tmp_path, progress=False)
-    assert second["pointmass"]["finished"]
-    rows = (folder / "guitar" / "metrics.jsonl").read_text().splitlines()
-    assert [json.loads(r)["train/env_steps"] for r in rows] == [10_240, 20_480]
-    table = (tmp_path / "tiny" / "summary.md").read_text()
-    assert "## pointmass" in table and "| guitar |" in table and "| bc |" in table
-    third = experiments.run(figure, tmp_path, progress=False)  # finished settings are kept, not rerun
-    assert third["pointmass"]["wall_clock_s"] == second["pointmass"]["wall_clock_s"]
