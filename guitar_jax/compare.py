@@ -31,14 +31,14 @@ from tqdm.auto import tqdm
 from guitar_jax import checkpoint, irl
 from guitar_jax.irl import sweep as sweep_lib
 from guitar_jax.config import ALGOS, Config, ConfigError, config_from_dict, diff, load_config
-from guitar_jax.evaluate import make_evaluator, standard_error
+from guitar_jax.evaluate import iqm, make_evaluator, standard_error
 from guitar_jax.experiment import reference_returns, setup
 from guitar_jax.plots import comparison_curves
 from guitar_jax.policy import save_learners
 from guitar_jax.resets import Rollin
-from guitar_jax.run import _host, _summarise, check_finite, check_references, run_bc
+from guitar_jax.run import _host, _summarise, check_finite, check_references, fresh_folder, run_bc
 from guitar_jax.run_log import RunLog
-from guitar_jax.stats import iqm, iqm_interval
+from guitar_jax.stats import iqm_interval
 
 log = logging.getLogger("guitar_jax.run")
 
@@ -89,32 +89,27 @@ def resolve(args, overrides: dict) -> tuple[dict[str, Config], Path | None]:
     if overrides or args.algo or args.env or args.preset:
         raise ConfigError(f"--resume {args.resume}: a comparison run resumes with its own configs; drop --algo, --env, "
                           "--preset, --seeds, --steps and --set")
-    saved = json.loads((Path(args.resume) / "comparison.json").read_text())
-    return {a: config_from_dict(c, source=f"{args.resume}/comparison.json") for a, c in saved["configs"].items()}, \
-        Path(args.resume)
+    return load_comparison(args.resume), Path(args.resume)
 
 
 def new_comparison_dir(out: Path, cfgs: dict[str, Config]) -> Path:
     """out/<date>-<env>-compare-s<seed>[-n], holding comparison.json with every algorithm's config."""
     cfg = next(iter(cfgs.values()))
-    stem = f"{datetime.date.today().isoformat()}-{cfg.env}-compare-s{cfg.seed}"
-    path, n = Path(out) / stem, 1
-    while path.exists():
-        n += 1
-        path = Path(out) / f"{stem}-{n}"
-    return start_comparison(path, cfgs)
+    return write_comparison(fresh_folder(out, f"{datetime.date.today().isoformat()}-{cfg.env}-compare-s{cfg.seed}"),
+                            cfgs)
 
 
-def start_comparison(path: Path, cfgs: dict[str, Config]) -> Path:
-    """Creates the run folder `path` (new) with comparison.json, every algorithm's config."""
-    try:
-        path.mkdir(parents=True)
-    except OSError as err:  # read-only or full disk, below a file, no permission, already there
-        raise ConfigError(f"--out {path.parent}: cannot create the run folder {path} ({err.strerror or err}); "
-                          f"choose a writable folder with --out") from err
+def write_comparison(path: Path, cfgs: dict[str, Config]) -> Path:
+    """path/comparison.json: the algorithms and every algorithm's config (what a resume reads)."""
     (path / "comparison.json").write_text(json.dumps({"algos": list(cfgs), "not_applicable": {},
                                                       "configs": {a: c.to_dict() for a, c in cfgs.items()}}, indent=2))
     return path
+
+
+def load_comparison(path: Path) -> dict[str, Config]:
+    """{algo: Config} of the comparison folder `path` (its comparison.json)."""
+    saved = json.loads((Path(path) / "comparison.json").read_text())
+    return {a: config_from_dict(c, source=f"{path}/comparison.json") for a, c in saved["configs"].items()}
 
 
 def _experiments(cfgs: dict[str, Config]) -> tuple[dict, dict]:

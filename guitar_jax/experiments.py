@@ -19,7 +19,7 @@ import time
 import tomllib
 from pathlib import Path
 
-from guitar_jax.config import ConfigError, config_from_dict
+from guitar_jax.config import ConfigError
 from guitar_jax.paths import data_dir
 
 log = logging.getLogger("guitar_jax.run")
@@ -82,6 +82,7 @@ def run(figure: Figure, out: Path, *, time_budget: float | None = None, extra: d
         progress: bool = True) -> dict:
     """Runs (or resumes) every setting of `figure` under out/<name>/; returns {setting: summary or state}."""
     from guitar_jax import compare
+    from guitar_jax.run import create_folder
 
     t0, root, results, ran = time.time(), Path(out) / figure.name, {}, False
     root.mkdir(parents=True, exist_ok=True)
@@ -99,10 +100,9 @@ def run(figure: Figure, out: Path, *, time_budget: float | None = None, extra: d
         else:
             if state == "new":
                 cfgs = configs(figure, setting, extra)
-                compare.start_comparison(folder, cfgs)
+                compare.write_comparison(create_folder(folder), cfgs)
             else:
-                saved = json.loads((folder / "comparison.json").read_text())
-                cfgs = {a: config_from_dict(c, source=f"{folder}/comparison.json") for a, c in saved["configs"].items()}
+                cfgs = compare.load_comparison(folder)
             log.info("%s: %s %s (%s)", figure.name, "resuming" if state == "stopped" else "running", setting, folder)
             compare.train(cfgs, folder, time_budget=left, progress=progress)
             ran = True

@@ -52,15 +52,24 @@ def _enable_compile_cache() -> None:
 
 def new_run_dir(out: Path, cfg: Config) -> Path:
     """out/<date>-<env>-<algo>-s<seed>, with -2, -3... appended: an existing folder is never reused."""
-    stem = f"{datetime.date.today().isoformat()}-{cfg.env}-{cfg.algo}-s{cfg.seed}"
-    path, n = out / stem, 1
+    return fresh_folder(out, f"{datetime.date.today().isoformat()}-{cfg.env}-{cfg.algo}-s{cfg.seed}")
+
+
+def fresh_folder(out: Path, stem: str) -> Path:
+    """A new folder out/<stem>, or out/<stem>-2, -3... where that exists."""
+    path, n = Path(out) / stem, 1
+    while path.exists():
+        n += 1
+        path = Path(out) / f"{stem}-{n}"
+    return create_folder(path)
+
+
+def create_folder(path: Path) -> Path:
+    """mkdir -p of a run folder that must be new; ConfigError naming the folder and the fix."""
     try:
-        while path.exists():
-            n += 1
-            path = out / f"{stem}-{n}"
         path.mkdir(parents=True)
-    except OSError as err:  # read-only or full disk, --out below a file, no permission
-        raise ConfigError(f"--out {out}: cannot create the run folder {path} ({err.strerror or err}); "
+    except OSError as err:  # read-only or full disk, --out below a file, no permission, already there
+        raise ConfigError(f"--out {path.parent}: cannot create the run folder {path} ({err.strerror or err}); "
                           f"choose a writable folder with --out") from err
     return path
 

@@ -14,11 +14,6 @@ from rliable import metrics
 BOOTSTRAP_REPS = 2000  # rliable's examples use 2,000-50,000; intervals of 5 seeds settle well before
 
 
-def iqm(scores) -> float:
-    """The interquartile mean of scores [seeds] (rliable's)."""
-    return float(metrics.aggregate_iqm(np.asarray(scores, np.float64)))
-
-
 def iqm_interval(scores, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> tuple[float, float, float]:
     """(IQM, lower, upper) of the 95% stratified-bootstrap interval of scores [seeds]."""
     point, lo, hi = iqm_curve(np.asarray(scores, np.float64).reshape(-1, 1), reps, seed)
