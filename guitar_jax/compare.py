@@ -6,8 +6,9 @@
 MM, FILTER and GUITAR differ only in their reset distribution, so their (algorithm, seed) pairs
 are the members of one `irl.make_sweep` program, vmapped and split over the visible devices;
 member (algorithm, seed i) gets the keys the same pair gets run alone (`run.train`).
-BC(pi_E) and BC(pi_E + pi_B) train offline. An algorithm that cannot run on the setting (FILTER
-under a body change) is reported with its reason, not run.
+BC(pi_E) and BC(pi_E + pi_B) train offline, each in one vmapped program over its seeds, and once:
+a resumed run keeps their results (ALGO/metrics.jsonl). An algorithm that cannot run on the
+setting (FILTER under a body change) is reported with its reason, not run.
 
 Run folder: config.json (the sweep's config, the first IRL algorithm's), comparison.json (the
 algorithms and those not applicable, with why), references.json, ALGO/metrics.jsonl per algorithm,
@@ -161,11 +162,7 @@ def train(cfgs: dict[str, Config], run_dir: Path, *, time_budget: float | None =
 
     finals, curves = {}, {}
     for algo in (a for a in runs if a in BC_ALGOS):
-        (run_dir / algo).mkdir(exist_ok=True)
-        bc_log = RunLog(run_dir / algo, logger)
-        (run_dir / algo / "metrics.jsonl").unlink(missing_ok=True)
-        finals[algo] = _stats(run_bc(cfgs[algo], runs[algo], bc_log, k_init)["eval/returns"])
-        bc_log.close()
+        finals[algo] = _stats(bc_returns(cfgs[algo], runs[algo], run_dir / algo, k_init, logger))
 
     stopped_by, planned, env_steps, wall_before = "steps", 0, 0, 0.0
     if learners:
@@ -183,6 +180,24 @@ def train(cfgs: dict[str, Config], run_dir: Path, *, time_budget: float | None =
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     (run_dir / "summary.md").write_text(summary_table(summary))
     return summary
+
+
+def bc_returns(cfg: Config, exp, folder: Path, key, logger: str = "jsonl") -> list[float]:
+    """A BC baseline's per-seed returns: those of folder/metrics.jsonl where an earlier call of the
+    run wrote them, else trained and evaluated now (`run_bc`, which writes its one row at the end,
+    so a row there is a finished baseline: a resume need not spend minutes retraining it)."""
+    path = folder / "metrics.jsonl"
+    rows = [line for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []
+    if rows:
+        log.info("%s: kept from an earlier call (%s)", cfg.algo, path)
+        return json.loads(rows[-1])["eval/returns"]
+    folder.mkdir(exist_ok=True)
+    path.unlink(missing_ok=True)  # an empty file: RunLog appends
+    bc_log = RunLog(folder, logger)
+    try:
+        return run_bc(cfg, exp, bc_log, key)["eval/returns"]
+    finally:
+        bc_log.close()
 
 
 def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time_budget, progress, logger):

@@ -53,6 +53,19 @@ def bc_policy(cfg: Config, datasets, key):
     return network, params
 
 
+def bc_policies(cfg: Config, datasets, keys):
+    """`bc_policy` for every key of keys [S] in one vmapped program: (network, params with a
+    leading seed axis), seed s as `bc_policy(cfg, datasets, keys[s])` up to float32 rounding."""
+    if cfg.bc.method == "td3bc":
+        data = jax.tree.map(lambda *x: jnp.concatenate(x), *[d.transitions() for d in datasets])
+        network, params, _ = td3bc.behaviour_clone_seeds(cfg.td3bc, data, keys, cfg.bc.steps)
+        return network, params
+    obs = np.concatenate([d.obs for d in datasets])
+    act = np.concatenate([d.action for d in datasets])
+    network, params, _ = bc.train_seeds(cfg.bc, obs, act, keys)
+    return network, params
+
+
 def build_resets(cfg: Config, env, expert, offline, key):
     """The solver's reset distribution of cfg.reset / cfg.reset_mode (None for start states)."""
     if cfg.reset == "start":

@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from tqdm.auto import tqdm
 
@@ -28,7 +29,7 @@ from guitar_jax._xla_flags import prefer_eigen_dots
 from guitar_jax.config import (ALGOS, Config, ConfigError, apply_overrides, config_from_dict, diff, load_config,
                                key_help, parse_sets)
 from guitar_jax.evaluate import iqm, make_evaluator, standard_error
-from guitar_jax.experiment import bc_policy, reference_returns, setup
+from guitar_jax.experiment import bc_policies, reference_returns, setup
 from guitar_jax.irl.loop import auto_reset_mode
 from guitar_jax.paths import cache_dir
 from guitar_jax.plots import learning_curve
@@ -87,13 +88,13 @@ def _summarise(metrics: dict) -> dict:
 
 
 def run_bc(cfg: Config, exp, run_log: RunLog, key) -> dict:
-    """BC(pi_E) / BC(pi_E + pi_B): train on the data and evaluate; no interaction."""
+    """BC(pi_E) / BC(pi_E + pi_B): train on the data and evaluate; no interaction. Every seed in
+    one vmapped training program and one vmapped evaluation; seed s uses fold_in(key, s) for both."""
     datasets = [exp.expert] + ([exp.offline] if cfg.algo == "bc_mix" else [])
-    returns = []
-    for s in range(cfg.seeds):
-        k = jax.random.fold_in(key, s)
-        network, params = bc_policy(cfg, datasets, k)
-        returns.append(float(make_evaluator(exp.env, network, cfg.eval_episodes)(params, k)["eval/return"]))
+    keys = jnp.stack([jax.random.fold_in(key, s) for s in range(cfg.seeds)])
+    network, params = bc_policies(cfg, datasets, keys)
+    evaluator = jax.jit(jax.vmap(make_evaluator(exp.env, network, cfg.eval_episodes)))
+    returns = [float(r) for r in jax.device_get(evaluator(params, keys)["eval/return"])]
     row = {"train/env_steps": 0, "eval/return": float(np.mean(returns)), "eval/returns": returns}
     run_log.write(row)
     return row

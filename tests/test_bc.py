@@ -117,6 +117,27 @@ def test_init_and_step_vmap_over_seeds():
     assert m["bc/loss"].shape == (3,) and np.all(np.asarray(states.step) == 5)
 
 
+def test_train_seeds_gives_each_seed_what_train_gives_it():
+    """Two seeds in one vmapped program: each seed's params and metrics are those of `train` alone
+    with its key (two chunks of different sizes, so the chunk keys are split alike)."""
+    cfg = BCConfig(steps=30, batch_size=16, hidden=(8,), log_every=20)
+    obs = _states(jax.random.key(20), 40)
+    actions = _linear_tanh(obs, W, jax.random.key(21))
+    keys = jax.random.split(jax.random.key(22), 2)
+    network, params, metrics = bc.train_seeds(cfg, obs, actions, keys)
+    assert network == bc.make_network(cfg, 3, 2)
+    for s in range(2):
+        _, alone, alone_metrics = bc.train(cfg, obs, actions, keys[s])
+        for x, y in zip(jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(alone)):
+            np.testing.assert_allclose(np.asarray(x)[s], y, rtol=1e-5, atol=1e-6)
+        assert set(metrics) == set(alone_metrics)
+        for name, value in alone_metrics.items():
+            np.testing.assert_allclose(metrics[name][s], value, rtol=1e-5, atol=1e-6, err_msg=name)
+    np.testing.assert_array_equal(metrics["bc/step"], [[20, 30], [20, 30]])
+    kernel = np.asarray(params.network["params"]["dense_0"]["kernel"])
+    assert not np.allclose(kernel[0], kernel[1])  # the seeds differ
+
+
 @pytest.mark.parametrize(
     "kwargs, field",
     [

@@ -2,6 +2,7 @@
 member with the metrics of its pair run alone; the run folder's tables, curves and resume."""
 
 import json
+import logging
 
 import numpy as np
 import pytest
@@ -62,6 +63,31 @@ def test_steps_to_90_percent_of_pi_star_reads_the_iqm_curve():
     rows = {line.split("|")[1].strip(): line.count("|") for line in table.splitlines() if line.startswith("| ")}
     assert len(set(rows.values())) == 1  # every row has the header's columns
     assert "| 30 | 3.0 min |" in table and "| not reached |" in table and "3.3 min on cpu" in table
+
+
+def test_a_resumed_comparison_keeps_its_bc_baselines(tmp_path, monkeypatch, caplog):
+    """A BC baseline's folder holding run_bc's row (an earlier call of the run) is kept, not
+    retrained; an absent or empty metrics.jsonl is trained, through run_bc, into that folder."""
+    cfg = compare.configs_for(["bc"], "pointmass", "cpu", {})["bc"]
+    trained = []
+
+    def fake_run_bc(cfg, exp, run_log, key):
+        trained.append(run_log.path)
+        row = {"train/env_steps": 0, "eval/return": 2.0, "eval/returns": [1.0, 3.0]}
+        run_log.write(row)
+        return row
+
+    monkeypatch.setattr(compare, "run_bc", fake_run_bc)
+    folder = tmp_path / "bc"
+    assert compare.bc_returns(cfg, None, folder, None) == [1.0, 3.0]  # absent: trained
+    assert trained == [folder / "metrics.jsonl"]
+    (folder / "metrics.jsonl").write_text(json.dumps({"train/env_steps": 0, "eval/returns": [5.0, 7.0]}) + "\n")
+    caplog.set_level(logging.INFO, logger="guitar_jax.run")
+    assert compare.bc_returns(cfg, None, folder, None) == [5.0, 7.0] and len(trained) == 1  # kept
+    assert "bc: kept from an earlier call" in caplog.text
+    (folder / "metrics.jsonl").write_text("\n")
+    assert compare.bc_returns(cfg, None, folder, None) == [1.0, 3.0] and len(trained) == 2  # empty: trained
+    assert len((folder / "metrics.jsonl").read_text().splitlines()) == 1
 
 
 @pytest.mark.slow

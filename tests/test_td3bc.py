@@ -297,6 +297,26 @@ def test_maze_bc_baseline_is_td3bc_with_the_q_term_zeroed():
     assert type(bc_policy(other, [_Rows(data)], jax.random.key(0))[0]).__name__ == "PolicyNetwork"
 
 
+def test_maze_bc_of_several_seeds_in_one_program_is_each_seed_alone(monkeypatch):
+    """behaviour_clone_seeds (experiment.bc_policies on the mazes): seed s's actor and metrics are
+    those of behaviour_clone with keys[s], within float32 rounding; two chunks of one size (one
+    compile per call: behaviour_clone jits its own pretrain), so each with its own chunk key."""
+    monkeypatch.setattr(td3bc, "BC_CHUNK", 15)
+    cfg = td3bc.TD3BCConfig(hidden=(16,), batch_size=32, alpha=2.5)
+    data, keys = random_data(5, 4, 2, n=64), jax.random.split(jax.random.key(3), 2)
+    network, params, metrics = td3bc.behaviour_clone_seeds(cfg, data, keys, 30)
+    np.testing.assert_array_equal(metrics["pretrain/steps"], [30, 30])
+    for s in range(2):
+        alone_network, alone, alone_metrics = td3bc.behaviour_clone(cfg, data, keys[s], 30)
+        assert alone_network == network
+        for x, y in zip(jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(alone)):
+            np.testing.assert_allclose(np.asarray(x)[s], y, rtol=1e-5, atol=1e-5)
+        for name, value in alone_metrics.items():
+            np.testing.assert_allclose(np.asarray(metrics[name])[s], value, rtol=1e-5, atol=1e-5, err_msg=name)
+    leaf = np.asarray(jax.tree_util.tree_leaves(params.network)[-1])
+    assert not np.allclose(leaf[0], leaf[1])  # the seeds differ
+
+
 def test_actor_step_with_the_q_term_zeroed_is_the_bc_mse_by_hand_and_ignores_the_critics():
     # One pretraining step on a batch of the whole data (4 rows, drawn with replacement: the
     # loss is then the mse on the drawn rows, which must equal the mse on every draw we can

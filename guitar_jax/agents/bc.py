@@ -9,6 +9,8 @@ is fitted once to the whole dataset and then frozen, so the policy is a plain fu
     cfg = BCConfig(steps=300_000)
     network, params, metrics = bc.train(cfg, obs, actions, jax.random.key(0))
     bc_policy = functools.partial(network.mode, params)     # deterministic BC policy
+    # 5 seeds in one vmapped program, sharing the dataset: params' leaves [5, ...].
+    network, params, metrics = bc.train_seeds(cfg, obs, actions, jax.random.split(jax.random.key(0), 5))
 
 Pure pieces for use inside another jit / scan / vmap: `init`, `update` (one gradient step on a
 given minibatch) and `step` (a `lax.scan` of minibatch steps).
@@ -130,6 +132,36 @@ _init_jit = jax.jit(init, static_argnums=0)
 _step_jit = jax.jit(step, static_argnums=(0, 5))
 
 
+def _init_seeds(cfg: BCConfig, obs: jax.Array, actions: jax.Array, keys: jax.Array) -> BCState:
+    # obs and actions are closed over, not mapped: one copy of the dataset serves every seed.
+    return jax.vmap(lambda k: init(cfg, obs, actions, k))(keys)
+
+
+def _step_seeds(cfg: BCConfig, states: BCState, obs: jax.Array, actions: jax.Array, keys: jax.Array,
+                num_steps: int) -> tuple[BCState, dict]:
+    return jax.vmap(lambda s, k: step(cfg, s, obs, actions, k, num_steps))(states, keys)
+
+
+_init_seeds_jit = jax.jit(_init_seeds, static_argnums=0)
+_step_seeds_jit = jax.jit(_step_seeds, static_argnums=(0, 5))
+
+
+def _prepare(obs: Any, actions: Any) -> tuple[jax.Array, jax.Array]:
+    """obs, actions as float32 arrays; ValueError unless they are [N, obs], [N, act] with actions in [-1, 1]."""
+    obs, actions = jnp.asarray(obs, jnp.float32), jnp.asarray(actions, jnp.float32)
+    _check_data(obs, actions)
+    worst = float(jnp.max(jnp.abs(actions)))
+    if not worst <= 1.0 + 1e-6:
+        raise ValueError(f"actions must lie in [-1, 1] (the policy's range), got max |a| = {worst}")
+    return obs, actions
+
+
+def _chunks(cfg: BCConfig) -> list[int]:
+    """The steps of each compiled call: `log_every` each, the remainder last."""
+    chunk = min(cfg.log_every, cfg.steps)
+    return [chunk] * (cfg.steps // chunk) + ([cfg.steps % chunk] if cfg.steps % chunk else [])
+
+
 def train(cfg: BCConfig, obs: Any, actions: Any, key: jax.Array) -> tuple[PolicyNetwork, PolicyParams, dict]:
     """Clones the policy behind (obs [N, obs], actions [N, act]) with `cfg.steps` steps.
 
@@ -137,15 +169,10 @@ def train(cfg: BCConfig, obs: Any, actions: Any, key: jax.Array) -> tuple[Policy
       (network, params, metrics): metrics["bc/step"] [K] is the step count after each chunk of
       `log_every` steps and metrics["bc/loss" | "bc/mse" | "bc/std"] [K] the chunk means.
     """
-    obs, actions = jnp.asarray(obs, jnp.float32), jnp.asarray(actions, jnp.float32)
-    _check_data(obs, actions)
-    worst = float(jnp.max(jnp.abs(actions)))
-    if not worst <= 1.0 + 1e-6:
-        raise ValueError(f"actions must lie in [-1, 1] (the policy's range), got max |a| = {worst}")
+    obs, actions = _prepare(obs, actions)
     init_key, key = jax.random.split(key)
     state = _init_jit(cfg, obs, actions, init_key)
-    chunk = min(cfg.log_every, cfg.steps)
-    sizes = [chunk] * (cfg.steps // chunk) + ([cfg.steps % chunk] if cfg.steps % chunk else [])
+    sizes = _chunks(cfg)
     history: dict[str, list] = {}
     for size, k in zip(sizes, jax.random.split(key, len(sizes))):
         state, m = _step_jit(cfg, state, obs, actions, k, size)
@@ -153,3 +180,24 @@ def train(cfg: BCConfig, obs: Any, actions: Any, key: jax.Array) -> tuple[Policy
             history.setdefault(name, []).append(value)
     metrics = {name: np.asarray(jax.device_get(values)) for name, values in history.items()}
     return make_network(cfg, obs.shape[-1], actions.shape[-1]), state.params, metrics
+
+
+def train_seeds(cfg: BCConfig, obs: Any, actions: Any, keys: jax.Array) -> tuple[PolicyNetwork, PolicyParams, dict]:
+    """`train` for every key of keys [S] in one vmapped program: seed s gets what
+    `train(cfg, obs, actions, keys[s])` gives (the same keys; equal up to float32 rounding).
+
+    Returns:
+      (network, params with leaves [S, ...], metrics with leaves [S, K]).
+    """
+    obs, actions = _prepare(obs, actions)
+    split = jax.vmap(jax.random.split)(keys)  # [S, 2]: each seed's (init_key, key), as in `train`
+    states = _init_seeds_jit(cfg, obs, actions, split[:, 0])
+    sizes = _chunks(cfg)
+    chunk_keys = jax.vmap(lambda k: jax.random.split(k, len(sizes)))(split[:, 1])  # [S, K]
+    history: dict[str, list] = {}
+    for i, size in enumerate(sizes):
+        states, m = _step_seeds_jit(cfg, states, obs, actions, chunk_keys[:, i], size)
+        for name, value in dict(m, **{"bc/step": states.step}).items():
+            history.setdefault(name, []).append(value)
+    metrics = {name: np.stack(jax.device_get(values), axis=1) for name, values in history.items()}
+    return make_network(cfg, obs.shape[-1], actions.shape[-1]), states.params, metrics

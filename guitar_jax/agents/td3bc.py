@@ -419,6 +419,11 @@ def make(cfg: TD3BCConfig, env, reward_fn: RewardFn | None = None, reward_params
 BC_CHUNK = 2_000
 
 
+def _chunks(steps: int) -> list[int]:
+    """The steps of each compiled pretraining call: BC_CHUNK each, the remainder last."""
+    return [BC_CHUNK] * (steps // BC_CHUNK) + ([steps % BC_CHUNK] if steps % BC_CHUNK else [])
+
+
 def behaviour_clone(cfg: TD3BCConfig, data: Transition, key: jax.Array, steps: int
                     ) -> tuple[DeterministicPolicyNetwork, PolicyParams, dict]:
     """The paper's maze BC baseline: "the TD3+BC optimizer for `steps` steps while zeroing out the
@@ -438,7 +443,34 @@ def behaviour_clone(cfg: TD3BCConfig, data: Transition, key: jax.Array, steps: i
     pretrain = jax.jit(learning.pretrain, static_argnums=4)
     k_init, key = jax.random.split(key)
     learner, metrics = learning.init(k_init), {}
-    sizes = [BC_CHUNK] * (steps // BC_CHUNK) + ([steps % BC_CHUNK] if steps % BC_CHUNK else [])
+    sizes = _chunks(steps)
     for size, k in zip(sizes, jax.random.split(key, len(sizes))):
         learner, metrics = pretrain(learner, data, None, k, size)
     return learning.network, learner.policy, {**metrics, "pretrain/steps": learner.pretrain_steps}
+
+
+def behaviour_clone_seeds(cfg: TD3BCConfig, data: Transition, keys: jax.Array, steps: int
+                          ) -> tuple[DeterministicPolicyNetwork, PolicyParams, dict]:
+    """`behaviour_clone` for every key of keys [S] in one vmapped program: seed s gets what
+    `behaviour_clone(cfg, data, keys[s], steps)` gives (the same keys; equal up to float32
+    rounding). The data is shared, not copied per seed; each chunk gathers S * BC_CHUNK minibatches.
+
+    Returns:
+      (network, params with leaves [S, ...], the last chunk's metrics with leaves [S]).
+    """
+    if not (isinstance(steps, int) and steps > 0):
+        raise ValueError(f"behaviour_clone steps must be a positive int, got {steps!r}")
+    learning = make_learning(dataclasses.replace(cfg, alpha=0.0, bc_weight=1.0), data.obs.shape[-1],
+                             data.action.shape[-1])
+
+    def pretrain(learners, data, keys, size):  # data closed over by the vmap, so unmapped
+        return jax.vmap(lambda learner, k: learning.pretrain(learner, data, None, k, size))(learners, keys)
+
+    pretrain = jax.jit(pretrain, static_argnums=3)
+    split = jax.vmap(jax.random.split)(keys)  # [S, 2]: each seed's (k_init, key), as in `behaviour_clone`
+    learners, metrics = jax.jit(jax.vmap(learning.init))(split[:, 0]), {}
+    sizes = _chunks(steps)
+    chunk_keys = jax.vmap(lambda k: jax.random.split(k, len(sizes)))(split[:, 1])  # [S, chunks]
+    for i, size in enumerate(sizes):
+        learners, metrics = pretrain(learners, data, chunk_keys[:, i], size)
+    return learning.network, learners.policy, {**metrics, "pretrain/steps": learners.pretrain_steps}
