@@ -73,8 +73,9 @@ case $what in
   *) echo "unknown: $what"; exit 2 ;;
 esac
 timeout "$limit" "${cmd[@]}" 2>&1 | grep -v "Failed to import warp" | tee -a "$OUT/log-$what.txt"
-if [ "$what" = compare ]; then mkdir -p "$OUT/runs"; rsync -a --exclude checkpoints runs/compare/ "$OUT/runs/" 2>/dev/null \
-  || (cd runs/compare && find . -path '*/checkpoints' -prune -o -type f -print | cpio -pdm "$OUT/runs" 2>/dev/null); du -sh runs/compare; fi
+if [ "$what" = compare ] && [ -d runs/compare ]; then du -sh runs/compare; python3 -c "
+import os, shutil; shutil.copytree('runs/compare', os.environ['OUT'] + '/runs', dirs_exist_ok=True,
+                                   ignore=shutil.ignore_patterns('checkpoints'))"; fi
 # only what this call wrote (the committed results would crowd the files that come back)
 find benchmarks/results -maxdepth 1 -type f -newer /tmp/bench-start -exec cp {} "$OUT/results/" \;
 exit 0
