@@ -114,33 +114,6 @@ def swept(cfg, env, expert, distributions, keys, iterations, devices=None):
 
 
 @pytest.mark.slow
-def test_each_member_of_a_sweep_equals_its_run_alone(env):
-    """MM + GUITAR x 2 seeds in one program: each (algorithm, seed) gives the metrics of the same
-    algorithm run alone by irl.make, vmapped over seeds as run.py does, in the sweep's batch shape
-    (4 seeds: its 2 seeds repeated), to 1e-6 in both iterations. (Against 2 seeds alone it agrees
-    within float32 drift, as test_rollin_members_equal_their_runs_alone and the 2-device test
-    check across batch shapes; that comparison was dropped here for its 2 compiles, ~130 s.)"""
-    from guitar_jax.data import get_dataset
-
-    expert, offline = get_dataset("pointmass_expert"), get_dataset("pointmass_offline")
-    cfg = small_config("guitar", seeds=2)
-    guitar = gj.resets.from_dataset(offline, env)
-    keys = jax.random.split(jax.random.key(0), 2)
-    labels, sweep_metrics, _ = swept(cfg, env, expert, {"mm": (None, 0.0), "guitar": (guitar, cfg.alpha)}, keys, 2)
-    assert labels == [("mm", 0), ("mm", 1), ("guitar", 0), ("guitar", 1)] and cfg.alpha > 0
-    runs = {"mm": (small_config("mm", seeds=2), None), "guitar": (cfg, guitar)}
-    for algo, (algo_cfg, resets) in runs.items():
-        four = alone(algo_cfg, env, expert, resets, jnp.concatenate([keys, keys]), 2)
-        assert set(sweep_metrics) == set(four)
-        for m, (member_algo, seed) in enumerate(labels):
-            if member_algo == algo:
-                got = {k: v[:, m] for k, v in sweep_metrics.items()}
-                assert_runs_close(got, {k: v[:, m] for k, v in four.items()}, f"{algo} seed {seed} (4 seeds)", True)
-    # The algorithms do differ (so the equality above is not that of identical runs).
-    assert abs(sweep_metrics["disc/loss"][-1, 0] - sweep_metrics["disc/loss"][-1, 2]) > 1e-3
-
-
-@pytest.mark.slow
 def test_rollin_members_equal_their_runs_alone(env):
     """Without a generative model: GUITAR and FILTER roll in two BC policies (pools redrawn every
     iteration inside the step), MM rolls in none; the GUITAR and MM members give their runs
@@ -175,7 +148,7 @@ DEVICE_SCRIPT = """
 import json, jax, numpy as np, guitar_jax as gj
 jax.config.update("jax_compilation_cache_dir", {cache!r})
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-from test_sweep import small_config, swept
+from test_sweep import alone, small_config, swept
 from guitar_jax.data import get_dataset
 env = gj.make_env("pointmass")
 expert, offline = get_dataset("pointmass_expert"), get_dataset("pointmass_offline")
@@ -184,9 +157,15 @@ dists = {{"mm": (None, 0.0), "guitar": (gj.resets.from_dataset(offline, env), cf
 keys = jax.random.split(jax.random.key(0), 2)
 out = {{"devices": len(jax.devices())}}
 for label, devices in (("one", jax.devices()[:1]), ("two", jax.devices()[:2])):
-    _, metrics, spread = swept(cfg, env, expert, dists, keys, 2, devices)
+    labels, metrics, spread = swept(cfg, env, expert, dists, keys, 2, devices)
     out[label] = {{k: np.asarray(v).tolist() for k, v in metrics.items()}}
     out[label + "_spread"] = spread
+    out["labels"] = [list(m) for m in labels]
+# Each algorithm alone (irl.make vmapped over seeds, as run.py runs them) in the sweep's batch
+# shape: its 2 seeds repeated to 4 members.
+for algo, resets in (("mm", None), ("guitar", dists["guitar"][0])):
+    metrics = alone(small_config(algo, seeds=2), env, expert, resets, jax.numpy.concatenate([keys, keys]), 2)
+    out["alone_" + algo] = {{k: np.asarray(v).tolist() for k, v in metrics.items()}}
 # shard_sweep (device_put, one host) lays states out as init_sharded does, and refuses an uneven split.
 members = gj.irl.sweep.grid(dists, keys)
 sweep = gj.irl.make_sweep(cfg, env, expert, members.resets, members.alphas)
@@ -205,9 +184,14 @@ print("RESULT" + json.dumps(out))
 
 
 @pytest.mark.slow
-def test_two_simulated_devices_give_the_metrics_of_one():
-    """The sweep axis sharded over 2 (simulated CPU) devices, the jitted step unchanged: the same
-    metrics as on a mesh of one device, within float32 reassociation."""
+def test_each_member_equals_its_run_alone_on_one_device_and_on_two():
+    """MM + GUITAR x 2 seeds in one program. On one device each (algorithm, seed) member gives the
+    metrics of the same algorithm run alone by irl.make, vmapped over seeds as run.py does, in the
+    sweep's batch shape (its 2 seeds repeated to 4), to 1e-6 in both iterations. The sweep axis
+    sharded over 2 (simulated CPU) devices, the jitted step unchanged, gives the one-device metrics
+    within float32 reassociation. One subprocess (the device count is fixed when JAX starts) holds
+    both checks, so that the one-device sweep compiles once. (Across batch shapes a member agrees
+    with its run alone within float32 drift: test_rollin_members_equal_their_runs_alone.)"""
     cache = os.environ.get("GUITAR_JAX_TEST_CACHE", str(ROOT / ".jax_cache"))
     env = {**os.environ, "XLA_FLAGS": (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"),
            "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "tests")])}
@@ -217,6 +201,16 @@ def test_two_simulated_devices_give_the_metrics_of_one():
     out = json.loads(proc.stdout.split("RESULT", 1)[1])
     assert out["devices"] == 2 and out["one_spread"] == 1 and out["two_spread"] == 2
     assert out["shard_sweep_same"] and "cannot be split evenly over 2 devices" in out["uneven"]
+    labels = [tuple(m) for m in out["labels"]]
+    assert labels == [("mm", 0), ("mm", 1), ("guitar", 0), ("guitar", 1)]
+    for m, (algo, seed) in enumerate(labels):
+        want = out["alone_" + algo]
+        assert set(want) == set(out["one"])
+        assert_runs_close({k: np.asarray(v)[:, m] for k, v in out["one"].items()},
+                          {k: np.asarray(v)[:, m] for k, v in want.items()}, f"{algo} seed {seed} (4 seeds)", True)
+    # The algorithms do differ (so the equality above is not that of identical runs).
+    loss = np.asarray(out["one"]["disc/loss"])
+    assert abs(loss[-1, 0] - loss[-1, 2]) > 1e-3
     out = {k: v for k, v in out.items() if k in ("one", "two")}
     assert set(out["one"]) == set(out["two"]) and out["one"]
     for m in range(4):  # 2 members a device against 4 on one: across batch shapes
