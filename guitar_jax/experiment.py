@@ -43,26 +43,24 @@ def bc_policy(cfg: Config, datasets, key):
     """BC on the union of the datasets' (s, a): (network, params). cfg.bc.method "likelihood":
     maximum likelihood of the tanh-Gaussian; "td3bc": TD3+BC (cfg.td3bc) with the Q term zeroed
     for cfg.bc.steps steps, the paper's maze BC."""
-    if cfg.bc.method == "td3bc":
-        data = jax.tree.map(lambda *x: jnp.concatenate(x), *[d.transitions() for d in datasets])
-        network, params, _ = td3bc.behaviour_clone(cfg.td3bc, data, key, cfg.bc.steps)
-        return network, params
-    obs = np.concatenate([d.obs for d in datasets])
-    act = np.concatenate([d.action for d in datasets])
-    network, params, _ = bc.train(cfg.bc, obs, act, key)
-    return network, params
+    return _clone(cfg, datasets, key, td3bc.behaviour_clone, bc.train)
 
 
 def bc_policies(cfg: Config, datasets, keys):
     """`bc_policy` for every key of keys [S] in one vmapped program: (network, params with a
     leading seed axis), seed s as `bc_policy(cfg, datasets, keys[s])` up to float32 rounding."""
+    return _clone(cfg, datasets, keys, td3bc.behaviour_clone_seeds, bc.train_seeds)
+
+
+def _clone(cfg: Config, datasets, key, td3bc_trainer, bc_trainer):
+    """The datasets joined in the form cfg.bc.method's trainer takes, trained with key (or keys)."""
     if cfg.bc.method == "td3bc":
         data = jax.tree.map(lambda *x: jnp.concatenate(x), *[d.transitions() for d in datasets])
-        network, params, _ = td3bc.behaviour_clone_seeds(cfg.td3bc, data, keys, cfg.bc.steps)
+        network, params, _ = td3bc_trainer(cfg.td3bc, data, key, cfg.bc.steps)
         return network, params
     obs = np.concatenate([d.obs for d in datasets])
     act = np.concatenate([d.action for d in datasets])
-    network, params, _ = bc.train_seeds(cfg.bc, obs, act, keys)
+    network, params, _ = bc_trainer(cfg.bc, obs, act, key)
     return network, params
 
 

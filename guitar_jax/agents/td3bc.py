@@ -424,6 +424,14 @@ def _chunks(steps: int) -> list[int]:
     return [BC_CHUNK] * (steps // BC_CHUNK) + ([steps % BC_CHUNK] if steps % BC_CHUNK else [])
 
 
+def _bc_learning(cfg: TD3BCConfig, data: Transition, steps: int):
+    """TD3+BC's learning pieces with the actor's Q term zeroed (alpha 0, BC weight 1), for data's sizes."""
+    if not (isinstance(steps, int) and steps > 0):
+        raise ValueError(f"behaviour_clone steps must be a positive int, got {steps!r}")
+    return make_learning(dataclasses.replace(cfg, alpha=0.0, bc_weight=1.0), data.obs.shape[-1],
+                         data.action.shape[-1])
+
+
 def behaviour_clone(cfg: TD3BCConfig, data: Transition, key: jax.Array, steps: int
                     ) -> tuple[DeterministicPolicyNetwork, PolicyParams, dict]:
     """The paper's maze BC baseline: "the TD3+BC optimizer for `steps` steps while zeroing out the
@@ -436,10 +444,7 @@ def behaviour_clone(cfg: TD3BCConfig, data: Transition, key: jax.Array, steps: i
       (network, params, metrics): the deterministic actor, its PolicyParams, and the last
       chunk's means ("pretrain/bc_mse", ...) plus "pretrain/steps".
     """
-    if not (isinstance(steps, int) and steps > 0):
-        raise ValueError(f"behaviour_clone steps must be a positive int, got {steps!r}")
-    learning = make_learning(dataclasses.replace(cfg, alpha=0.0, bc_weight=1.0), data.obs.shape[-1],
-                             data.action.shape[-1])
+    learning = _bc_learning(cfg, data, steps)
     pretrain = jax.jit(learning.pretrain, static_argnums=4)
     k_init, key = jax.random.split(key)
     learner, metrics = learning.init(k_init), {}
@@ -458,10 +463,7 @@ def behaviour_clone_seeds(cfg: TD3BCConfig, data: Transition, keys: jax.Array, s
     Returns:
       (network, params with leaves [S, ...], the last chunk's metrics with leaves [S]).
     """
-    if not (isinstance(steps, int) and steps > 0):
-        raise ValueError(f"behaviour_clone steps must be a positive int, got {steps!r}")
-    learning = make_learning(dataclasses.replace(cfg, alpha=0.0, bc_weight=1.0), data.obs.shape[-1],
-                             data.action.shape[-1])
+    learning = _bc_learning(cfg, data, steps)
 
     def pretrain(learners, data, keys, size):  # data closed over by the vmap, so unmapped
         return jax.vmap(lambda learner, k: learning.pretrain(learner, data, None, k, size))(learners, keys)
