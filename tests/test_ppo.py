@@ -76,17 +76,27 @@ def test_vmap_over_seeds_matches_separate_runs(setup):
             np.testing.assert_allclose(a, b, rtol=1e-3, atol=2 * CFG.learning_rate)
 
 
+@pytest.fixture(scope="module")
+def small():
+    """A small PPO (8 envs, learner_envs=3, auto_reset "pool", the GPU default: its pending states
+    ride in the scanned env state) whose rewards are relabelled by pointmass_reward with scale 0,
+    shift 3 and reward_scale 2: its jitted init, step and step_with_samples. Two tests check other
+    properties of these programs (relabelling; the learner samples), so each compiles once."""
+    venv = TrainEnv(gj.make_env("pointmass"), num_envs=8, learner_envs=3, auto_reset="pool")
+    cfg = ppo.PPOConfig(unroll_length=5, num_unrolls=2, num_minibatches=4, policy_hidden=(16,), value_hidden=(16,),
+                        reward_scale=2.0)
+    agent = ppo.make(cfg, venv, pointmass_reward, {"scale": jnp.float32(0.0), "shift": jnp.float32(3.0)},
+                     learner_envs=3)
+    return venv, cfg, agent, jax.jit(agent.init), jax.jit(agent.step), jax.jit(agent.step_with_samples)
+
+
 @pytest.mark.slow
-def test_reward_fn_relabels_rollouts():
-    env = gj.make_env("pointmass")
-    venv = TrainEnv(env, num_envs=4)
-    cfg = ppo.PPOConfig(unroll_length=4, num_unrolls=1, num_minibatches=2, num_updates_per_batch=1,
-                        policy_hidden=(8,), value_hidden=(8,), reward_scale=2.0)
-    agent = ppo.make(cfg, venv, pointmass_reward, {"scale": jnp.float32(0.0), "shift": jnp.float32(3.0)})
+def test_reward_fn_relabels_rollouts(small):
+    _, _, agent, init, step, _ = small
     # Tracing only (no MJX compile): the relabelled mean reward is shift * reward_scale.
     out = jax.eval_shape(agent.step, jax.eval_shape(agent.init, jax.random.key(0)))
     assert out[1]["train/reward"].shape == ()
-    state, metrics = jax.jit(agent.step)(jax.jit(agent.init)(jax.random.key(0)))
+    state, metrics = step(init(jax.random.key(0)))
     np.testing.assert_allclose(metrics["train/reward"], 6.0, rtol=1e-6)
 
 
@@ -107,21 +117,18 @@ def test_bad_sizes_fail_at_make():
 
 
 @pytest.mark.slow
-def test_learner_envs_return_their_samples():
+def test_learner_envs_return_their_samples(small):
     """learner_envs=L: step_with_samples returns the (s, a) of the last L envs in [unroll, time, env]
     order, so the first L rows are those envs' observations before the step; actions lie in [-1, 1];
     `step` is the same step without them (equal states, equal metrics)."""
-    # (auto_reset "pool", the GPU default, here: its pending states ride in the scanned env state.)
-    venv = TrainEnv(gj.make_env("pointmass"), num_envs=8, learner_envs=3, auto_reset="pool")
-    cfg = ppo.PPOConfig(unroll_length=5, num_unrolls=2, num_minibatches=4, policy_hidden=(16,), value_hidden=(16,))
-    agent = ppo.make(cfg, venv, learner_envs=3)
-    state = jax.jit(agent.init)(jax.random.key(0))
-    new, metrics, samples = jax.jit(agent.step_with_samples)(state)
+    venv, cfg, agent, init, step, step_with_samples = small
+    state = init(jax.random.key(0))
+    new, metrics, samples = step_with_samples(state)
     assert samples.obs.shape == (2 * 5 * 3, venv.observation_size)
     assert samples.action.shape == (2 * 5 * 3, venv.action_size)
     np.testing.assert_array_equal(samples.obs[:3], state.env_state.obs[-3:])
     assert float(jnp.max(jnp.abs(samples.action))) <= 1.0
-    plain, plain_metrics = jax.jit(agent.step)(state)
+    plain, plain_metrics = step(state)
     for a, b in zip(jax.tree.leaves(plain.policy), jax.tree.leaves(new.policy)):
         np.testing.assert_array_equal(a, b)
     assert set(plain_metrics) == set(metrics)
