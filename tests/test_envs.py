@@ -216,9 +216,18 @@ def test_maze_contact_limit_leaves_the_accelerations_unchanged():
 @pytest.mark.parametrize("name", ["pointmass"] + [pytest.param(n, marks=pytest.mark.slow) for n in (  # an MJX compile each
     "ant_long_legs", "humanoid_long_thigh", "hopper", "antmaze_block", "antmaze_block_expert", "antmaze_time")])
 def test_smoke(name):
-    env = gj.make_env(name)
-    run = jax.jit(lambda k, a: env.step(env.reset(k), a))
-    s = run(jax.random.key(0), jnp.full(env.action_size, 0.3))
+    """A jitted reset and step per variant: finite observation and reward, t = 1, and the step's
+    state of the reset's structure and types. Where other tests here jit the variant's (reset,
+    step) (hopper, antmaze_block), this one calls those (`jitted`): each compiles once; elsewhere
+    one program of reset and step compiles faster than the two. The action is a float32 array, not
+    weakly typed, as theirs: a weak-typed one would compile the step again."""
+    if name in ("hopper", "antmaze_block"):
+        env, reset, step = jitted(name)
+        run = lambda k, a: step(reset(k), a)
+    else:
+        env = gj.make_env(name)
+        run = jax.jit(lambda k, a: env.step(env.reset(k), a))
+    s = run(jax.random.key(0), jnp.full(env.action_size, 0.3, jnp.float32))
     assert s.obs.shape == (env.observation_size,) and np.all(np.isfinite(np.asarray(s.obs)))
     assert np.isfinite(float(s.reward)) and s.info["t"] == 1
     r0 = jax.eval_shape(env.reset, jax.random.key(0))
