@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # GPU benchmarks on the device machine; results come back under $OUT/results.
-# .whl: ../shared/tools/gpu-wheels.sh's wheels, plus what the comparison's summary imports and the image
+# .whl (build it with `bash benchmarks/gpu/wheels.sh`): ../shared/tools/gpu-wheels.sh's wheels, plus what the comparison's summary imports and the image
 # lacks or holds at a version arch cannot import with: rliable 1.2.0 (an sdist: the wheel pip builds, from
 # its cache), arch 7.2.0, pandas 2.3.3. mujoco_studio, its wasm and pyopengl stay out: `import mujoco`
 # and mjx do not load them, and with them the carry passes its 64 MiB (2026-12-24: 56 MiB without).
