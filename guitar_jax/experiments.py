@@ -4,7 +4,9 @@ A figure (configs/experiments/NAME.toml) is settings x algorithms x seeds at one
 setting is one comparison run (guitar_jax/compare.py: the IRL algorithms in one program, the BC
 baselines beside it) in OUT/NAME/SETTING/; the figure's table, OUT/NAME/summary.md, gathers them.
 A setting already finished is kept; one stopped (--time-budget, a kill) is resumed; so the same
-command, run again, goes on where the last call stopped.
+command, run again, goes on where the last call stopped. A finished setting gets a video of GUITAR's
+learner (seed 0) beside the expert and pi*, OUT/NAME/SETTING/guitar-video.mp4 (guitar_jax/render.py;
+--no-video to skip it; without OpenGL the figure is written and the video left out, with a warning).
 
     python -m guitar_jax.experiments --list
     python -m guitar_jax.experiments dynamics --time-budget 540     # stops, and resumes on the next call
@@ -78,9 +80,31 @@ def _state(folder: Path) -> str:
     return "stopped" if (folder / "comparison.json").is_file() else "new"
 
 
+def video(folder: Path, steps: int | None = None) -> Path | None:
+    """The setting's video (render.render: GUITAR's learner, else the first saved) unless one is there."""
+    from guitar_jax import render
+
+    done = sorted(folder.glob("*-video.mp4"))
+    if done:
+        return done[0]
+    try:
+        path = render.render(folder, steps=steps)
+    except render.RenderError as err:  # the numbers are written; only the picture is missing
+        log.warning("%s: no video, MuJoCo's renderer found no OpenGL (%s); set MUJOCO_GL=egl or osmesa "
+                    "and run `python -m guitar_jax.render %s`", folder, err, folder)
+        return None
+    except ConfigError as err:  # a setting of BC baselines only: no learner policy saved
+        log.info("%s: no video (%s)", folder, err)
+        return None
+    log.info("video: %s", path)
+    return path
+
+
 def run(figure: Figure, out: Path, *, time_budget: float | None = None, extra: dict | None = None,
-        progress: bool = True) -> dict:
-    """Runs (or resumes) every setting of `figure` under out/<name>/; returns {setting: summary or state}."""
+        progress: bool = True, video_steps: int | None = None, videos: bool = True) -> dict:
+    """Runs (or resumes) every setting of `figure` under out/<name>/; returns {setting: summary or state}.
+
+    Each finished setting gets its video (`video`, `video_steps` frames) unless videos=False."""
     from guitar_jax import compare
     from guitar_jax.run import create_folder
 
@@ -107,6 +131,8 @@ def run(figure: Figure, out: Path, *, time_budget: float | None = None, extra: d
             compare.train(cfgs, folder, time_budget=left, progress=progress)
             ran = True
         results[setting] = json.loads((folder / "summary.json").read_text())
+        if videos and results[setting].get("finished"):
+            video(folder, video_steps)
     (root / "summary.md").write_text(figure_table(figure, results, extra))
     return results
 
@@ -141,6 +167,7 @@ def main(argv=None) -> int:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config key for every setting (a departure: say so where you publish it)")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-video", action="store_true", help="no video of each finished setting's learner")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:
@@ -153,7 +180,7 @@ def main(argv=None) -> int:
 
         figure = load(args.name)
         results = run(figure, args.out, time_budget=args.time_budget, extra=parse_sets(args.set),
-                      progress=not args.no_progress)
+                      progress=not args.no_progress, videos=not args.no_video)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

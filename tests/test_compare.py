@@ -4,10 +4,11 @@ member with the metrics of its pair run alone; the run folder's tables, curves a
 import json
 import logging
 
+import mujoco
 import numpy as np
 import pytest
 
-from guitar_jax import compare, experiments
+from guitar_jax import compare, experiments, render
 from guitar_jax import run as run_lib
 from guitar_jax.config import ConfigError
 from guitar_jax.stats import iqm_interval
@@ -133,11 +134,11 @@ def test_a_figure_stops_on_its_budget_and_the_same_command_finishes_it(tmp_path,
     small = {**SETS, "total_env_steps": 40_960}
     figure = experiments.Figure(name="tiny", description="a test figure", settings=("pointmass",),
                                 algos=("mm", "guitar", "bc"), preset="cpu", seeds=2, set=small)
-    first = experiments.run(figure, tmp_path, time_budget=1e-6, progress=False)
+    first = experiments.run(figure, tmp_path, time_budget=1e-6, progress=False, video_steps=4)
     assert first["pointmass"]["stopped_by"] == "time_budget" and not first["pointmass"]["finished"]
     folder = tmp_path / "tiny" / "pointmass"
     assert len((folder / "mm" / "metrics.jsonl").read_text().splitlines()) == 1
-    second = experiments.run(figure, tmp_path, progress=False)
+    second = experiments.run(figure, tmp_path, progress=False, video_steps=4)
     assert second["pointmass"]["finished"]
     rows = (folder / "guitar" / "metrics.jsonl").read_text().splitlines()
     assert [json.loads(r)["train/env_steps"] for r in rows] == [20_480, 40_960]
@@ -145,3 +146,10 @@ def test_a_figure_stops_on_its_budget_and_the_same_command_finishes_it(tmp_path,
     assert "## pointmass" in table and "| guitar |" in table and "| bc |" in table
     third = experiments.run(figure, tmp_path, progress=False)  # finished settings are kept, not rerun
     assert third["pointmass"]["wall_clock_s"] == second["pointmass"]["wall_clock_s"]
+    # The finished setting's video: GUITAR's learner beside the expert and pi*, where OpenGL is.
+    try:
+        render.make_renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16).close()
+    except render.RenderError:
+        assert not list(folder.glob("*-video.mp4"))
+        return
+    assert [p.name for p in folder.glob("*-video.mp4")] == ["guitar-video.mp4"]
