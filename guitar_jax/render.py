@@ -214,6 +214,30 @@ def add_goal(scene: mujoco.MjvScene, goal: np.ndarray) -> None:
         scene.ngeom += 1
 
 
+TRAIL_RGBA = np.array([0.1, 0.55, 1.0, 1.0])  # the torso's path so far: blue on the grey floor
+BODY_RGBA = np.array([0.95, 0.35, 0.1, 1.0])   # the robot in orange: seen from above it is a few pixels
+
+
+def root_xy(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray | None:
+    """[..., 2] the root body's (x, y) from qpos [..., nq] where it hangs on a free joint, else None."""
+    if model.njnt == 0 or model.jnt_type[0] != mujoco.mjtJoint.mjJNT_FREE:
+        return None
+    return qpos[..., model.jnt_qposadr[0]:model.jnt_qposadr[0] + 2]
+
+
+def add_trail(scene: mujoco.MjvScene, xy: np.ndarray, every: int = 2) -> None:
+    """Capsules along the path xy [n, 2] (every `every`-th point), just above the floor."""
+    points = np.concatenate([xy[::every], xy[-1:]]) if len(xy) > 1 else xy
+    for a, b in zip(points[:-1], points[1:]):
+        if scene.ngeom >= scene.maxgeom:
+            return
+        geom = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), TRAIL_RGBA)
+        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, 0.12, np.array([a[0], a[1], 0.05]),
+                             np.array([b[0], b[1], 0.05]))
+        scene.ngeom += 1
+
+
 def label(pixels: np.ndarray, text: str) -> np.ndarray:
     """pixels [H, W, 3] with text in white on black at the top left."""
     image = Image.fromarray(pixels)
@@ -237,6 +261,11 @@ def frames(env, shown: list[Panel], traj: dict, width: int, height: int):
     camera = camera_for(model, width / height)
     marker = env.goal_size == 2 and "goal" not in [model.site(i).name for i in range(model.nsite)]
     step, returns, ended = hold_after_end(traj["done"], traj["reward"])
+    # A maze is seen from above, the ant a few pixels wide: colour it, and draw where it has been.
+    trail = root_xy(model, traj["qpos"]) if wall_geoms(model).size else None
+    if trail is not None:
+        body = model.geom_bodyid > 0
+        model.geom_rgba[body], model.geom_matid[body] = BODY_RGBA, -1  # rgba is drawn only without a material
     try:
         for t in range(len(step)):
             row = []
@@ -246,6 +275,8 @@ def frames(env, shown: list[Panel], traj: dict, width: int, height: int):
                 renderer.update_scene(data, camera(data))
                 if marker:
                     add_goal(renderer.scene, traj["goal"])
+                if trail is not None:
+                    add_trail(renderer.scene, trail[:step[t, p] + 1, p])
                 text = f"{panel.label}  return {returns[t, p]:.1f}{'  (ended)' if ended[t, p] else ''}"
                 row.append(label(renderer.render(), text))
             yield np.concatenate(row, axis=1)

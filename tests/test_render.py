@@ -16,6 +16,7 @@ from PIL import Image
 from guitar_jax import render
 from guitar_jax.config import load_config
 from guitar_jax.data import load_named_policy
+from guitar_jax.envs import make_env
 from guitar_jax.policy import save_learners
 
 from cli_helpers import cli_error
@@ -65,6 +66,24 @@ def test_learner_expert_and_pi_star_side_by_side(gl, tmp_path, capsys):
     assert iio.imread(gif, index=None).shape == (8, 120, 3 * 160, 3)
     with Image.open(gif) as image:
         assert image.info["duration"] == 100
+
+
+def test_a_maze_from_above_shows_the_robot_in_orange_and_its_path_in_blue(gl):
+    """frames() on a U-maze trajectory made by hand (no MJX rollout): the ant slides 3 m along the
+    free corridor from its start; its path so far is drawn, the first frame has none."""
+    env = make_env("antmaze_umaze")
+    model, steps = env.mj_model, 6
+    qpos = np.tile(model.qpos0, (steps, 1, 1))
+    qpos[:, 0, 0] += np.linspace(0.0, 3.0, steps)
+    traj = {"qpos": qpos, "qvel": np.zeros((steps, 1, model.nv)), "reward": np.zeros((steps, 1)),
+            "done": np.zeros((steps, 1)), "goal": np.zeros(2)}
+    video = np.stack(list(render.frames(env, [render.Panel("ant", None, None)], traj, 160, 120)))
+    scene = video[:, LABEL_ROWS:].astype(np.int16)
+    blue = ((scene[..., 2] > 170) & (scene[..., 0] < 90)).sum((1, 2))
+    orange = ((scene[..., 0] > 170) & (scene[..., 2] < 90) & (scene[..., 0] - scene[..., 1] > 60)).sum((1, 2))
+    assert blue[0] == 0 and blue[-1] > 8 and np.all(np.diff(blue) >= 0), blue  # the path grows
+    assert np.all(orange > 3), orange  # the ant, a few pixels wide from above, stays in view
+    assert not np.all(model.geom_rgba[model.geom_bodyid > 0] == render.BODY_RGBA, axis=1).any()  # the env's own model kept
 
 
 def make_comparison(folder):
