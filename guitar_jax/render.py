@@ -6,7 +6,8 @@
 The learner (RUN_DIR/policies/seed<i>.msgpack, saved at the run's last evaluation), the expert and
 pi* (the config's expert_policy and realizable_policy) act deterministically, tanh(mean), from one
 start state of the learner's env, so the panels show what each does on the learner's body or
-maze. A panel whose episode has ended (a fall, a maze's goal) holds its last frame.
+maze. A panel whose episode has ended (a fall, a maze's goal) holds its last frame. A maze is seen
+from above, the robot drawn in orange and its torso's path so far in blue.
 """
 
 import argparse
