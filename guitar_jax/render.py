@@ -331,6 +331,7 @@ def render(run_dir: Path, out: Path | None = None, algo: str | None = None, seed
     fps = 1.0 / env.dt if fps is None else fps  # real time
     check_options(out, steps, env.episode_length, width, height, fps)
     shown = panels(cfg, env, path, seed)
+    make_renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16).close()  # no OpenGL: say so before the compile
     _enable_compile_cache()  # an MJX rollout compiles for 15-60 s on a CPU: a second video skips it
     traj = rollout(env, shown, steps, jax.random.key(cfg.seed))
     write_video(out, frames(env, shown, traj, width, height), fps)

@@ -122,3 +122,23 @@ def test_bad_input_is_named_with_its_fix(tmp_path, capsys, case, argv, expected)
     captured = capsys.readouterr()
     assert captured.out == ""
     assert cli_error(captured.err).startswith("error: " + expected.format(run=run))
+
+
+def test_without_opengl_it_stops_before_the_rollout_naming_the_fix(tmp_path, capsys, monkeypatch):
+    """No OpenGL backend: one error line with the fix, exit code 2, no video, and no MJX rollout
+    compiled first (the check comes before it)."""
+    run = tmp_path / "run"
+    make_run(run)
+
+    def no_gl(*args, **kwargs):
+        raise RuntimeError("no display")
+
+    def no_rollout(*args, **kwargs):
+        raise AssertionError("the rollout ran before the OpenGL check")
+
+    monkeypatch.setattr(render.mujoco, "Renderer", no_gl)
+    monkeypatch.setattr(render, "rollout", no_rollout)
+    assert render.main([str(run), "--out", str(tmp_path / "v.mp4")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: MuJoCo cannot render here") and "install EGL" in err, err
+    assert not list(tmp_path.glob("*.mp4"))
