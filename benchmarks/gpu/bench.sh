@@ -77,7 +77,8 @@ case $what in
               --out "$OUT/runs") ;;
   # BC baselines' seeds: a loop of bc.train against bc.train_seeds (one vmapped program), 300k steps x 5 seeds
   bc_seeds) cmd=(python3 -u benchmarks/bc_seeds.py ${BC_ARGS:-}) ;;
-  compare) cmd=(bash -c "d=\$(ls -d runs/compare/*/ 2>/dev/null | head -1)
+  # resumes the first folder of runs/compare/ not finished (a finished one is kept: CMP_ALGOS=bc,bc_mix then starts anew)
+  compare) cmd=(bash -c "d=\$(for f in runs/compare/*/; do [ -d \"\$f\" ] && ! grep -qs '\"finished\": true' \"\$f/summary.json\" && echo \"\$f\"; done | head -1)
       if [ -n \"\$d\" ]; then echo \"resuming \$d\"; python3 -u -m guitar_jax.run --resume \"\$d\" --time-budget $((limit - ${CMP_MARGIN:-60})) --no-progress
       else python3 -u -m guitar_jax.run --env ${CMP_ENV:-humanoid_long_thigh} --algo ${CMP_ALGOS:-guitar,mm,bc,bc_mix} \
         --preset paper --seeds ${CMP_SEEDS:-5} ${CMP_SETS:-} --time-budget $((limit - ${CMP_MARGIN:-60})) --no-progress --out runs/compare; fi") ;;
