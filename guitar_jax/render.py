@@ -7,7 +7,8 @@ The learner (RUN_DIR/policies/seed<i>.msgpack, saved at the run's last evaluatio
 pi* (the config's expert_policy and realizable_policy) act deterministically, tanh(mean), from one
 start state of the learner's env, so the panels show what each does on the learner's body or
 maze. A panel whose episode has ended (a fall, a maze's goal) holds its last frame. A maze is seen
-from above, the robot drawn in orange and its torso's path so far in blue.
+from above, the robot drawn in orange and its torso's path so far in blue. The floor is drawn 10x
+wider than the model's (a runner leaves Brax's 40 m floor within a few hundred steps).
 """
 
 import argparse
@@ -215,6 +216,7 @@ def add_goal(scene: mujoco.MjvScene, goal: np.ndarray) -> None:
         scene.ngeom += 1
 
 
+FLOOR_SCALE = 10.0
 TRAIL_RGBA = np.array([0.1, 0.55, 1.0, 1.0])  # the torso's path so far: blue on the grey floor
 BODY_RGBA = np.array([0.95, 0.35, 0.1, 1.0])   # the robot in orange: seen from above it is a few pixels
 
@@ -254,6 +256,17 @@ def frames(env, shown: list[Panel], traj: dict, width: int, height: int):
     model = copy.copy(env.mj_model)  # the env's model is shared: the framebuffer size is set on a copy
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+    # The model's looks are set before the renderer: its GL context keeps the floor it first saw.
+    # A runner leaves Brax's 40 x 40 m floor within a few hundred steps: draw it 10x wider, squares kept.
+    planes = np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)
+    model.geom_size[planes, :2] *= FLOOR_SCALE
+    materials = model.geom_matid[planes][model.geom_matid[planes] >= 0]
+    model.mat_texrepeat[np.unique(materials)] *= FLOOR_SCALE
+    # A maze is seen from above, the ant a few pixels wide: colour it, and draw where it has been.
+    trail = root_xy(model, traj["qpos"]) if wall_geoms(model).size else None
+    if trail is not None:
+        body = model.geom_bodyid > 0
+        model.geom_rgba[body], model.geom_matid[body] = BODY_RGBA, -1  # rgba is drawn only without a material
     data = mujoco.MjData(model)
     renderer = make_renderer(model, width, height)
     # Shadows and reflections cost 85% of a frame under software GL (Mesa's llvmpipe, 2 cores: 129 ms -> 20).
@@ -262,11 +275,6 @@ def frames(env, shown: list[Panel], traj: dict, width: int, height: int):
     camera = camera_for(model, width / height)
     marker = env.goal_size == 2 and "goal" not in [model.site(i).name for i in range(model.nsite)]
     step, returns, ended = hold_after_end(traj["done"], traj["reward"])
-    # A maze is seen from above, the ant a few pixels wide: colour it, and draw where it has been.
-    trail = root_xy(model, traj["qpos"]) if wall_geoms(model).size else None
-    if trail is not None:
-        body = model.geom_bodyid > 0
-        model.geom_rgba[body], model.geom_matid[body] = BODY_RGBA, -1  # rgba is drawn only without a material
     try:
         for t in range(len(step)):
             row = []

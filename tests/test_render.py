@@ -86,6 +86,22 @@ def test_a_maze_from_above_shows_the_robot_in_orange_and_its_path_in_blue(gl):
     assert not np.all(model.geom_rgba[model.geom_bodyid > 0] == render.BODY_RGBA, axis=1).any()  # the env's own model kept
 
 
+def test_a_runner_past_the_models_floor_still_stands_on_a_checkered_floor(gl):
+    """Brax's floor is drawn 40 m across; an expert humanoid runs past its edge within 300 steps.
+    The video draws it 10x wider with the same squares: 30 m out, the ground below is checkered."""
+    env = make_env("humanoid")
+    model = env.mj_model
+    qpos = np.tile(model.qpos0, (2, 1, 1))
+    qpos[1, 0, 0] = 30.0
+    traj = {"qpos": qpos, "qvel": np.zeros((2, 1, model.nv)), "reward": np.zeros((2, 1)),
+            "done": np.zeros((2, 1)), "goal": np.zeros(2)}
+    video = np.stack(list(render.frames(env, [render.Panel("humanoid", None, None)], traj, 160, 120)))
+    ground = video[:, -30:].astype(np.int16).mean(-1)  # the bottom rows: the floor at the runner's feet
+    for frame in ground:
+        assert (frame > 150).mean() > 0.2 and (frame < 60).mean() > 0.2, "no checkered floor"
+    assert model.geom_size[0, 0] == 20.0  # the env's own model kept
+
+
 def make_comparison(folder):
     """A comparison folder: comparison.json and guitar's policies (mm has none)."""
     cfg = load_config("guitar", "pointmass", "cpu")
