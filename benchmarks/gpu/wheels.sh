@@ -3,7 +3,8 @@
 # ../shared/tools/gpu-wheels.sh's wheels, plus what the comparison's summary imports and the device image
 # lacks or holds at a version arch cannot import with (rliable 1.2.0, an sdist built to a wheel; arch 7.2.0;
 # pandas 2.3.3), less what neither `import mujoco` nor mjx loads (mujoco-studio, its wasm, pyopengl), so the
-# carry stays under its 64 MiB.
+# carry stays under its 64 MiB. statsmodels and patsy, which `import arch.bootstrap` loads, and matplotlib are
+# in the device image (the device library's KINDS.md lists its packages, read 2026-11-17), so they stay out.
 # Usage: bash benchmarks/gpu/wheels.sh
 set -eu
 cd "$(dirname "$0")/../.."
