@@ -168,8 +168,11 @@ def main(argv=None) -> int:
                    help="override a config key for every setting (a departure: say so where you publish it)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--no-video", action="store_true", help="no video of each finished setting's learner")
+    from guitar_jax.run import _show_stages, prefer_eigen_dots
+
+    prefer_eigen_dots()  # as the main job: before any JAX computation (guitar_jax/_xla_flags.py)
     args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    _show_stages()  # the main job's stage lines on stderr (an import's logging.warning set the root logger to WARNING)
     try:
         if args.list or not args.name:
             for name in names():

@@ -42,3 +42,13 @@ def test_unknown_figures_and_keys_are_named(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(experiments, "data_dir", lambda kind: tmp_path / kind)
     with pytest.raises(ConfigError, match="unknown keys seed; missing description"):
         experiments.load("x")
+
+
+def test_the_figure_command_shows_the_main_jobs_stage_lines(capsys):
+    """The figure command's stage lines (a setting resumed, kept, out of time) reach stderr, as the
+    main job's do; a plain logging.basicConfig would not (an import's warning configured the root
+    logger at WARNING first)."""
+    assert experiments.main(["--list"]) == 0
+    capsys.readouterr()
+    experiments.log.info("block: antmaze_block is finished; kept")
+    assert "block: antmaze_block is finished; kept" in capsys.readouterr().err
