@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The .whl folder that benchmarks/gpu/bench.sh carries to the device, in one command (run here, not there):
+# The .whl (and .gl) folders that benchmarks/gpu/bench.sh carries to the device, in one command (run here, not there):
 # ../shared/tools/gpu-wheels.sh's wheels, plus what the comparison's summary imports and the device image
 # lacks or holds at a version arch cannot import with (rliable 1.2.0, an sdist built to a wheel; arch 7.2.0;
 # pandas 2.3.3), less what neither `import mujoco` nor mjx loads (mujoco-studio, its wasm, pyopengl), so the
@@ -14,7 +14,14 @@ py312=(--no-deps --only-binary=:all: --python-version 3.12 --implementation cp -
 python3 -m pip download -q "${py312[@]}" arch==7.2.0 pandas==2.3.3
 python3 -m pip wheel -q --no-deps -w .whl rliable==1.2.0  # pure Python: one wheel serves 3.12
 rm -f .whl/mujoco_studio-*.whl .whl/mujoco_studio_wasm-*.whl .whl/PyOpenGL-*.whl .whl/pyopengl-*.whl
-size=$(du -sm .whl | cut -f1)
+# .gl: the GL loaders the device README names (0.4 MiB), so that MuJoCo renders there through EGL (the
+# figures' videos); bench.sh unpacks them when the call carries .gl.
+grep -qx '/.gl/' .git/info/exclude 2>/dev/null || echo '/.gl/' >> .git/info/exclude
+mkdir -p .gl /tmp/amd64/partial
+apt=(-oAPT::Architecture=amd64 -oAPT::Architectures=amd64 -oDir::State::Lists=/tmp/amd64)
+apt-get "${apt[@]}" update > /dev/null && (cd .gl && apt-get "${apt[@]}" download -q libvulkan1 libegl1 libglvnd0 \
+  libopengl0 libgl1 libglx0 libgles2 2>&1 | grep -v unsandboxed) || echo "note: no .gl (apt-get failed): the device renders no videos"
+size=$(du -sm .whl .gl | awk '{s += $1} END {print s}')
 ls .whl
-echo ".whl: ${size} MiB (the carry holds 64 MiB in all)"
-[ "$size" -lt 64 ] || { echo "error: .whl is ${size} MiB, over the carry's 64 MiB; drop a wheel the run does not import" >&2; exit 1; }
+echo ".whl + .gl: ${size} MiB (the carry holds 64 MiB in all): carry both"
+[ "$size" -lt 64 ] || { echo "error: .whl + .gl are ${size} MiB, over the carry's 64 MiB; drop a wheel the run does not import" >&2; exit 1; }
