@@ -4,7 +4,7 @@
 # lacks or holds at a version arch cannot import with: rliable 1.2.0 (an sdist: the wheel pip builds, from
 # its cache), arch 7.2.0, pandas 2.3.3. mujoco_studio, its wasm and pyopengl stay out: `import mujoco`
 # and mjx do not load them, and with them the carry passes its 64 MiB (2026-12-24: 56 MiB without).
-# Usage (device `run` command, .whl and .gl carried):  bash benchmarks/gpu/bench.sh suite|ppo_loop|vs_brax_ppo|env_wrappers|latency|ttt|sweep|paper|compare|bc_seeds [seconds]
+# Usage (device `run` command, .whl and .gl carried):  bash benchmarks/gpu/bench.sh suite|ppo_loop|vs_brax_ppo|env_wrappers|latency|ttt|sweep|paper|compare|figure|bc_seeds [seconds]
 #   suite:        python -m benchmarks --gpu ${SUITE_ARGS} (rows 1-5 at 4096+ envs, GUITAR with PPO at 4096 and 8192)
 #                 one 10-minute call holds rows 1-2; then SUITE_ARGS="--only 3", "--only 5 --peer-algos sac",
 #                 "--only 5 --peer-algos ppo" (the H200 run of 2026-12-21 took 563 + 522 + 599 s for 1-2, 3, 5's SAC half)
@@ -33,7 +33,7 @@
 #                 GBs and cannot come back); each call copies the folder without checkpoints to $OUT/runs;
 #                 ${CMP_MARGIN} (default 60): seconds of the call left after the run's --time-budget
 set -u
-what=${1:?suite, ppo_loop, vs_brax_ppo, env_wrappers, latency, ttt, sweep, paper, compare or bc_seeds}; limit=${2:-560}
+what=${1:?suite, ppo_loop, vs_brax_ppo, env_wrappers, latency, ttt, sweep, paper, compare, figure or bc_seeds}; limit=${2:-560}
 OUT=${OUT:-/tmp/out}; export OUT; mkdir -p "$OUT/results"; touch /tmp/bench-start
 # The image's own versions of what the carried wheels could replace (a smaller carry leaves room), once.
 [ -f /tmp/site/.installed ] || python3 -m pip list 2>/dev/null | grep -i -E "^(jax|jaxlib|numpy|pandas|tensorstore|orbax-checkpoint|scipy) " \
@@ -86,11 +86,16 @@ case $what in
       if [ -n \"\$d\" ]; then echo \"resuming \$d\"; python3 -u -m guitar_jax.run --resume \"\$d\" --time-budget $((limit - ${CMP_MARGIN:-60})) --no-progress
       else python3 -u -m guitar_jax.run --env ${CMP_ENV:-humanoid_long_thigh} --algo ${CMP_ALGOS:-guitar,mm,bc,bc_mix} \
         --preset paper --seeds ${CMP_SEEDS:-5} ${CMP_SETS:-} --time-budget $((limit - ${CMP_MARGIN:-60})) --no-progress --out runs/compare; fi") ;;
+  # a figure of the paper (configs/experiments/${FIGURE:-time}.toml), stopped by --time-budget; the same command
+  # on the warm machine resumes it from runs/figures/ (its replay checkpoints stay there); ${FIGURE_SETS}: --set ...
+  figure) cmd=(python3 -u -m guitar_jax.experiments "${FIGURE:-time}" ${FIGURE_SETS:-} --no-progress
+               --time-budget $((limit - ${CMP_MARGIN:-60})) --out runs/figures) ;;
   *) echo "unknown: $what"; exit 2 ;;
 esac
 timeout "$limit" "${cmd[@]}" 2>&1 | grep -v "Failed to import warp" | tee -a "$OUT/log-$what.txt"
-if [ "$what" = compare ] && [ -d runs/compare ]; then du -sh runs/compare; python3 -c "
-import os, shutil; shutil.copytree('runs/compare', os.environ['OUT'] + '/runs', dirs_exist_ok=True,
+folder=runs/$([ "$what" = figure ] && echo figures || echo compare)
+if { [ "$what" = compare ] || [ "$what" = figure ]; } && [ -d $folder ]; then du -sh $folder; python3 -c "
+import os, shutil; shutil.copytree('$folder', os.environ['OUT'] + '/runs', dirs_exist_ok=True,
                                    ignore=shutil.ignore_patterns('checkpoints'))"; fi
 # only what this call wrote (the committed results would crowd the files that come back)
 find benchmarks/results -maxdepth 1 -type f -newer /tmp/bench-start -exec cp {} "$OUT/results/" \;
