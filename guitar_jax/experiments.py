@@ -157,6 +157,9 @@ def figure_table(figure: Figure, results: dict, extra: dict | None = None) -> st
 
 
 def main(argv=None) -> int:
+    from guitar_jax.run import _show_stages, prefer_eigen_dots
+
+    prefer_eigen_dots()  # as the main job: before any JAX computation (guitar_jax/_xla_flags.py)
     p = argparse.ArgumentParser(prog="python -m guitar_jax.experiments", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("name", nargs="?", help="the figure: a file of configs/experiments/ without .toml")
@@ -168,9 +171,6 @@ def main(argv=None) -> int:
                    help="override a config key for every setting (a departure: say so where you publish it)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--no-video", action="store_true", help="no video of each finished setting's learner")
-    from guitar_jax.run import _show_stages, prefer_eigen_dots
-
-    prefer_eigen_dots()  # as the main job: before any JAX computation (guitar_jax/_xla_flags.py)
     args = p.parse_args(argv)
     _show_stages()  # the main job's stage lines on stderr (an import's logging.warning set the root logger to WARNING)
     try:
