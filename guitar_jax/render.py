@@ -208,6 +208,11 @@ def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Rend
                           "(libosmesa6, then MUJOCO_GL=osmesa), or set MUJOCO_GL to a backend this machine has") from err
 
 
+def check_gl() -> None:
+    """RenderError (naming the fix) where MuJoCo's renderer finds no OpenGL here; a 16-pixel probe."""
+    make_renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16).close()
+
+
 def add_goal(scene: mujoco.MjvScene, goal: np.ndarray) -> None:
     """A green marker at the episode's (x, y) goal, for tasks whose model draws none (the point mass)."""
     if scene.ngeom < scene.maxgeom:
@@ -339,7 +344,7 @@ def render(run_dir: Path, out: Path | None = None, algo: str | None = None, seed
     fps = 1.0 / env.dt if fps is None else fps  # real time
     check_options(out, steps, env.episode_length, width, height, fps)
     shown = panels(cfg, env, path, seed)
-    make_renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16).close()  # no OpenGL: say so before the compile
+    check_gl()  # no OpenGL: say so before the rollout's compile
     _enable_compile_cache()  # an MJX rollout compiles for 15-60 s on a CPU: a second video skips it
     traj = rollout(env, shown, steps, jax.random.key(cfg.seed))
     write_video(out, frames(env, shown, traj, width, height), fps)

@@ -4,7 +4,6 @@ member with the metrics of its pair run alone; the run folder's tables, curves a
 import json
 import logging
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -148,7 +147,7 @@ def test_a_figure_stops_on_its_budget_and_the_same_command_finishes_it(tmp_path,
     assert third["pointmass"]["wall_clock_s"] == second["pointmass"]["wall_clock_s"]
     # The finished setting's video: GUITAR's learner beside the expert and pi*, where OpenGL is.
     try:
-        render.make_renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16).close()
+        render.check_gl()
     except render.RenderError:
         assert not list(folder.glob("*-video.mp4"))
         return

@@ -8,7 +8,6 @@ import json
 
 import imageio.v3 as iio
 import jax
-import mujoco
 import numpy as np
 import pytest
 from PIL import Image
@@ -28,7 +27,7 @@ LABEL_ROWS = 20  # the text label sits above this row; the scene is below
 def gl():
     """MuJoCo's renderer under render.py's MUJOCO_GL (egl unless set): skipped, naming why, without it."""
     try:
-        render.make_renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16).close()
+        render.check_gl()
     except render.RenderError as err:
         pytest.skip(f"no OpenGL backend for MuJoCo: {err}")
 
@@ -68,6 +67,14 @@ def test_learner_expert_and_pi_star_side_by_side(gl, tmp_path, capsys):
         assert image.info["duration"] == 100
 
 
+def frames_of(env, label: str, qpos: np.ndarray) -> np.ndarray:
+    """render.frames [T, 120, 160, 3] of one panel posed by hand at qpos [T, 1, nq] (no MJX rollout)."""
+    steps = len(qpos)
+    traj = {"qpos": qpos, "qvel": np.zeros((steps, 1, env.mj_model.nv)), "reward": np.zeros((steps, 1)),
+            "done": np.zeros((steps, 1)), "goal": np.zeros(2)}
+    return np.stack(list(render.frames(env, [render.Panel(label, None, None)], traj, 160, 120)))
+
+
 def test_a_maze_from_above_shows_the_robot_in_orange_and_its_path_in_blue(gl):
     """frames() on a U-maze trajectory made by hand (no MJX rollout): the ant slides 3 m along the
     free corridor from its start; its path so far is drawn, the first frame has none."""
@@ -75,9 +82,7 @@ def test_a_maze_from_above_shows_the_robot_in_orange_and_its_path_in_blue(gl):
     model, steps = env.mj_model, 6
     qpos = np.tile(model.qpos0, (steps, 1, 1))
     qpos[:, 0, 0] += np.linspace(0.0, 3.0, steps)
-    traj = {"qpos": qpos, "qvel": np.zeros((steps, 1, model.nv)), "reward": np.zeros((steps, 1)),
-            "done": np.zeros((steps, 1)), "goal": np.zeros(2)}
-    video = np.stack(list(render.frames(env, [render.Panel("ant", None, None)], traj, 160, 120)))
+    video = frames_of(env, "ant", qpos)
     scene = video[:, LABEL_ROWS:].astype(np.int16)
     blue = ((scene[..., 2] > 170) & (scene[..., 0] < 90)).sum((1, 2))
     orange = ((scene[..., 0] > 170) & (scene[..., 2] < 90) & (scene[..., 0] - scene[..., 1] > 60)).sum((1, 2))
@@ -93,9 +98,7 @@ def test_a_runner_past_the_models_floor_still_stands_on_a_checkered_floor(gl):
     model = env.mj_model
     qpos = np.tile(model.qpos0, (2, 1, 1))
     qpos[1, 0, 0] = 30.0
-    traj = {"qpos": qpos, "qvel": np.zeros((2, 1, model.nv)), "reward": np.zeros((2, 1)),
-            "done": np.zeros((2, 1)), "goal": np.zeros(2)}
-    video = np.stack(list(render.frames(env, [render.Panel("humanoid", None, None)], traj, 160, 120)))
+    video = frames_of(env, "humanoid", qpos)
     ground = video[:, -30:].astype(np.int16).mean(-1)  # the bottom rows: the floor at the runner's feet
     for frame in ground:
         assert (frame > 150).mean() > 0.2 and (frame < 60).mean() > 0.2, "no checkered floor"
