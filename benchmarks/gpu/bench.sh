@@ -2,7 +2,7 @@
 # GPU benchmarks on the device machine; results come back under $OUT/results.
 # .whl (build it with `bash benchmarks/gpu/wheels.sh`): ../shared/tools/gpu-wheels.sh's wheels, plus what the comparison's summary imports and the image
 # lacks or holds at a version arch cannot import with: rliable 1.2.0 (an sdist: the wheel pip builds, from
-# its cache), arch 7.2.0, pandas 2.3.3. mujoco_studio, its wasm and pyopengl stay out: `import mujoco`
+# its cache), arch 7.2.0, pandas 2.3.3 with pytz and tzdata (the image's pandas 3 lacks pytz). mujoco_studio, its wasm and pyopengl stay out: `import mujoco`
 # and mjx do not load them, and with them the carry passes its 64 MiB (2026-12-24: 56 MiB without).
 # Usage (device `run` command, .whl and .gl carried):  bash benchmarks/gpu/bench.sh suite|ppo_loop|vs_brax_ppo|env_wrappers|latency|ttt|sweep|paper|compare|figure|bc_seeds [seconds]
 #   suite:        python -m benchmarks --gpu ${SUITE_ARGS} (rows 1-5 at 4096+ envs, GUITAR with PPO at 4096 and 8192)
