@@ -22,8 +22,8 @@ mkdir -p .gl /tmp/amd64/partial
 apt=(-oAPT::Architecture=amd64 -oAPT::Architectures=amd64 -oDir::State::Lists=/tmp/amd64)
 apt-get "${apt[@]}" update > /dev/null && (cd .gl && apt-get "${apt[@]}" download -q libvulkan1 libegl1 libglvnd0 \
   libopengl0 libgl1 libglx0 libgles2 2>&1 | grep -v unsandboxed) || echo "note: no .gl (apt-get failed): the device renders no videos"
-# the tracked tree travels too
-size=$(( ($(du -cb .whl .gl | tail -1 | cut -f1) + $(git ls-files -z | xargs -0 du -cb | tail -1 | cut -f1)) >> 20 ))
+# the working tree travels too (tracked and untracked-not-ignored files); one du, so one total line
+size=$(( $( (printf '.whl\0.gl\0'; git ls-files -z --cached --others --exclude-standard) | du -cb --files0-from=- | tail -1 | cut -f1) >> 20 ))
 ls .whl
-echo ".whl + .gl + the tracked tree: ${size} MiB (a call carries 64 MiB in all): carry both"
+echo ".whl + .gl + the working tree: ${size} MiB (a call carries 64 MiB in all): carry both"
 [ "$size" -lt 64 ] || { echo "error: .whl + .gl + the tree are ${size} MiB, over the carry's 64 MiB; drop a wheel the run does not import" >&2; exit 1; }
