@@ -30,7 +30,7 @@
 #                 ${CMP_ENV:-humanoid_long_thigh} with ${CMP_SETS} (e.g. the 16 x 4 layout), stopped by --time-budget;
 #                 its folder stays in runs/compare/ on the machine (ignored paths persist while it is warm), so
 #                 the same command again resumes it there: chain the calls (its replay checkpoints are
-#                 GBs and cannot come back); each call copies the folder without checkpoints to $OUT/runs;
+#                 GBs and cannot come back); each call copies the folder without checkpoints to $OUT/runs and, whole, to $OUT/runs-compare.tar.gz;
 #                 ${CMP_MARGIN} (default 60): seconds of the call left after the run's --time-budget
 set -u
 what=${1:?suite, ppo_loop, vs_brax_ppo, env_wrappers, latency, ttt, sweep, paper, compare, figure or bc_seeds}; limit=${2:-560}
@@ -94,9 +94,12 @@ case $what in
 esac
 timeout "$limit" "${cmd[@]}" 2>&1 | grep -v "Failed to import warp" | tee -a "$OUT/log-$what.txt"
 folder=runs/$([ "$what" = figure ] && echo figures || echo compare)
+# Also one tarball: the device returns no file below $OUT/runs/RUN/ALGO/ (on 2026-12-24 the algorithms'
+# metrics.jsonl and policies were left out as "(depth)"), and a single file at $OUT's top comes back.
 if { [ "$what" = compare ] || [ "$what" = figure ]; } && [ -d $folder ]; then du -sh $folder; python3 -c "
 import os, shutil; shutil.copytree('$folder', os.environ['OUT'] + '/runs', dirs_exist_ok=True,
-                                   ignore=shutil.ignore_patterns('checkpoints'))"; fi
+                                   ignore=shutil.ignore_patterns('checkpoints'))"
+  tar -czf "$OUT/runs-$what.tar.gz" --exclude=checkpoints -C "$folder" . && ls -l "$OUT/runs-$what.tar.gz"; fi
 # only what this call wrote (the committed results would crowd the files that come back)
 find benchmarks/results -maxdepth 1 -type f -newer /tmp/bench-start -exec cp {} "$OUT/results/" \;
 exit 0
