@@ -157,7 +157,7 @@ def figure_table(figure: Figure, results: dict, extra: dict | None = None) -> st
 
 
 def main(argv=None) -> int:
-    from guitar_jax.run import _show_stages, prefer_eigen_dots
+    from guitar_jax.run import show_stages, prefer_eigen_dots
 
     prefer_eigen_dots()  # as the main job: before any JAX computation (guitar_jax/_xla_flags.py)
     p = argparse.ArgumentParser(prog="python -m guitar_jax.experiments", description=__doc__,
@@ -172,7 +172,7 @@ def main(argv=None) -> int:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--no-video", action="store_true", help="no video of each finished setting's learner")
     args = p.parse_args(argv)
-    _show_stages()  # the main job's stage lines on stderr (an import's logging.warning set the root logger to WARNING)
+    show_stages()  # the main job's stage lines on stderr (an import's logging.warning set the root logger to WARNING)
     try:
         if args.list or not args.name:
             for name in names():

@@ -381,7 +381,7 @@ class _StderrHandler(logging.StreamHandler):
         pass
 
 
-def _show_stages() -> None:
+def show_stages() -> None:
     """The CLI's stage lines (datasets, references, compiling) on stderr, once per process: a first
     run on a fresh machine spends minutes before the first progress-bar step."""
     logger = logging.getLogger("guitar_jax")
@@ -396,7 +396,7 @@ def _show_stages() -> None:
 def main(argv=None) -> int:
     prefer_eigen_dots()  # measured faster on CPU (guitar_jax/_xla_flags.py); before any JAX computation
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    _show_stages()
+    show_stages()
     if args.list_keys:
         helps = key_help()
         width = max(map(len, helps))
