@@ -87,7 +87,7 @@ case $what in
       else python3 -u -m guitar_jax.run --env ${CMP_ENV:-humanoid_long_thigh} --algo ${CMP_ALGOS:-guitar,mm,bc,bc_mix} \
         --preset paper --seeds ${CMP_SEEDS:-5} ${CMP_SETS:-} --time-budget $((limit - ${CMP_MARGIN:-60})) --no-progress --out runs/compare; fi") ;;
   # a figure of the paper (configs/experiments/${FIGURE:-time}.toml), stopped by --time-budget; the same command
-  # on the warm machine resumes it from runs/figures/ (its replay checkpoints stay there); ${FIGURE_SETS}: --set ...
+  # on the warm machine resumes it from runs/figures/ (its replay checkpoints stay there; the rest comes back as $OUT/runs-figure.tar.gz); ${FIGURE_SETS}: --set ...
   figure) cmd=(python3 -u -m guitar_jax.experiments "${FIGURE:-time}" ${FIGURE_SETS:-} --no-progress
                --time-budget $((limit - ${CMP_MARGIN:-60})) --out runs/figures) ;;
   *) echo "unknown: $what"; exit 2 ;;
