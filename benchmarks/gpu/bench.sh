@@ -94,7 +94,7 @@ case $what in
 esac
 timeout "$limit" "${cmd[@]}" 2>&1 | grep -v "Failed to import warp" | tee -a "$OUT/log-$what.txt"
 folder=runs/$([ "$what" = figure ] && echo figures || echo compare)
-# Also one tarball: the device returns no file below $OUT/runs/RUN/ALGO/ (on 2026-12-24 the algorithms'
+# Also one tarball (it came back whole on 2026-12-24): the device returns no file below $OUT/runs/RUN/ALGO/ (the algorithms'
 # metrics.jsonl and policies were left out as "(depth)"), and a single file at $OUT's top comes back.
 if { [ "$what" = compare ] || [ "$what" = figure ]; } && [ -d $folder ]; then du -sh $folder; python3 -c "
 import os, shutil; shutil.copytree('$folder', os.environ['OUT'] + '/runs', dirs_exist_ok=True,
