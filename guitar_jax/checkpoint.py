@@ -142,9 +142,10 @@ def save(directory: Path, step: int, state) -> Path:
     for stale in path.parent.glob(f"{_PREFIX}*{_TMP}*"):
         shutil.rmtree(stale, ignore_errors=True)
     try:
-        state = jax.device_get(state)
+        # The rings' new rows are sliced where they live and only they are fetched: fetching the
+        # whole state moved every 1M-row buffer to the host at every save (GBs per learner on a GPU).
         _write_ring_segments(path.parent, step, state)  # before the commit that makes them count
-        stored = _pack(jax.tree.leaves(_drop_ring_data(state)))
+        stored = _pack(jax.tree.leaves(jax.device_get(_drop_ring_data(state))))
         with _checkpointer() as ckptr:
             ckptr.save(path, stored)
             ckptr.wait_until_finished()
@@ -339,8 +340,8 @@ def _write_ring_segments(directory: Path, step: int, state) -> None:
     manifest = {}
     for n, (name, ring) in enumerate(sorted(rings.items())):
         axis = np.ndim(ring.pos)
-        leaves = [np.asarray(x) for x in jax.tree.leaves(ring.data)]
-        capacity = leaves[0].shape[axis]
+        leaves = jax.tree.leaves(ring.data)  # device arrays stay there: _rows fetches the slices
+        capacity = np.shape(leaves[0])[axis]
         pos, inserted = _ring_scalar(ring.pos, "pos", name), _ring_scalar(ring.inserted, "inserted", name)
         old = previous.get(name)
         # Rows never written are the zeros the buffer starts with, and the rebuild's too.
@@ -358,7 +359,7 @@ def _write_ring_segments(directory: Path, step: int, state) -> None:
             stem = f"ring{n}-{step:09d}-{a:09d}-{b:09d}"
             for i, leaf in enumerate(leaves):
                 tmp = ring_dir / f"{stem}-{i:03d}.tmp.npy"
-                np.save(tmp, np.take(leaf, np.arange(a, b), axis=axis))
+                np.save(tmp, _rows(leaf, a, b, axis))
                 os.replace(tmp, ring_dir / f"{stem}-{i:03d}.npy")
             segments = segments + [[stem, a, b]]
         manifest[name] = {"capacity": capacity, "leaves": len(leaves), "inserted": inserted,
@@ -366,6 +367,14 @@ def _write_ring_segments(directory: Path, step: int, state) -> None:
     tmp = _manifest_path(directory, step).with_suffix(".tmp")
     tmp.write_text(json.dumps({"format": 1, "rings": manifest}))
     os.replace(tmp, _manifest_path(directory, step))
+
+
+def _rows(leaf, start: int, stop: int, axis: int) -> np.ndarray:
+    """leaf's rows start:stop along `axis`, on the host; a device array is sliced on its device first."""
+    if isinstance(leaf, jax.Array):
+        # dynamic_slice: one compiled slice per row count (the start is an operand), not per span.
+        return np.asarray(jax.lax.dynamic_slice_in_dim(leaf, np.int32(start), stop - start, axis=axis))
+    return np.asarray(leaf)[(slice(None),) * axis + (slice(start, stop),)]
 
 
 def _prune_ring_segments(directory: Path) -> None:

@@ -99,6 +99,26 @@ def test_replay_is_saved_incrementally_and_restores_whole_across_the_ring_wrap(t
     assert sorted(stored_arrays(path)) == ["layout", "packed"]
 
 
+def test_device_and_host_states_write_the_same_replay_segments(tmp_path):
+    """save slices a device buffer's new rows on the device (only they reach the host) and a host
+    buffer's with numpy: both write the same segment files, across the ring's wrap too."""
+    state = insert_rows(ring_state(), 0, 6)
+    host = jax.device_get(state)
+    assert isinstance(jax.tree.leaves(state["replay"].data)[0], jax.Array)
+    assert isinstance(jax.tree.leaves(host["replay"].data)[0], np.ndarray)
+    for name, s in (("device", state), ("host", host)):
+        checkpoint.save(tmp_path / name, 1, s)
+    state = insert_rows(state, 50, 7)  # wraps: rows 6-9, then 0-2
+    for name, s in (("device", state), ("host", jax.device_get(state))):
+        checkpoint.save(tmp_path / name, 2, s)
+    files = sorted(p.name for p in (tmp_path / "device" / "replay").glob("*.npy"))
+    assert files == sorted(p.name for p in (tmp_path / "host" / "replay").glob("*.npy"))
+    assert any("-000000006-000000010-" in f for f in files) and any("-000000000-000000003-" in f for f in files)
+    for f in files:
+        np.testing.assert_array_equal(np.load(tmp_path / "device" / "replay" / f), np.load(tmp_path / "host" / "replay" / f))
+    assert_same(checkpoint.restore(checkpoint.latest(tmp_path / "device"), ring_state()), jax.device_get(state))
+
+
 def test_save_killed_after_its_segments_leaves_the_last_checkpoint_whole(tmp_path, monkeypatch):
     """A save that dies after writing its segments (orbax never commits) leaves the previous
     checkpoint restorable bit for bit, and the next save cleans up the orphans."""
