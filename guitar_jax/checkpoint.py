@@ -370,10 +370,11 @@ def _write_ring_segments(directory: Path, step: int, state) -> None:
 
 
 def _rows(leaf, start: int, stop: int, axis: int) -> np.ndarray:
-    """leaf's rows start:stop along `axis`, on the host; a device array is sliced on its device first."""
-    if isinstance(leaf, jax.Array):
-        # dynamic_slice: one compiled slice per row count (the start is an operand), not per span.
+    """leaf's rows start:stop along `axis`, on the host."""
+    if isinstance(leaf, jax.Array) and stop - start < np.shape(leaf)[axis]:
+        # Sliced on its device, then only the slice is fetched (one compile per row count: the start is an operand).
         return np.asarray(jax.lax.dynamic_slice_in_dim(leaf, np.int32(start), stop - start, axis=axis))
+    # A host array, or every row: fetched as it is, with no copy on the device.
     return np.asarray(leaf)[(slice(None),) * axis + (slice(start, stop),)]
 
 
