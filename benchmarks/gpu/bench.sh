@@ -32,6 +32,8 @@
 #                 the same command again resumes it there: chain the calls (its replay checkpoints are
 #                 GBs and cannot come back); each call copies the folder without checkpoints to $OUT/runs and, whole, to $OUT/runs-compare.tar.gz;
 #                 ${CMP_MARGIN} (default 60): seconds of the call left after the run's --time-budget
+#                 CMP_DETACH=1: the run goes on between chained calls in its own process session (no --time-budget;
+#                 each call waits on it, see the case below); e.g. with --set checkpoint_every=100 (no per-period save)
 set -u
 what=${1:?suite, ppo_loop, vs_brax_ppo, env_wrappers, latency, ttt, sweep, paper, compare, figure or bc_seeds}; limit=${2:-560}
 OUT=${OUT:-/tmp/out}; export OUT; mkdir -p "$OUT/results"; touch /tmp/bench-start
@@ -82,10 +84,16 @@ case $what in
   # BC baselines' seeds: a loop of bc.train against bc.train_seeds (one vmapped program), 300k steps x 5 seeds
   bc_seeds) cmd=(python3 -u benchmarks/bc_seeds.py ${BC_ARGS:-}) ;;
   # resumes the first folder of runs/compare/ not finished (a finished one is kept: CMP_ALGOS=bc,bc_mix then starts anew)
-  compare) cmd=(bash -c "d=\$(for f in runs/compare/*/; do [ -d \"\$f\" ] && ! grep -qs '\"finished\": true' \"\$f/summary.json\" && echo \"\$f\"; done | head -1)
-      if [ -n \"\$d\" ]; then echo \"resuming \$d\"; python3 -u -m guitar_jax.run --resume \"\$d\" --time-budget $((limit - ${CMP_MARGIN:-60})) --no-progress
+  # CMP_DETACH=1: the run is started once per machine in its own process session (benchmarks/gpu/detached.sh),
+  # without --time-budget, and goes on between the chained calls, each of which waits on it for its
+  # limit less ${CMP_MARGIN} and returns the folder as it is then (no restart, restore or reload per call).
+  compare) budget=$([ "${CMP_DETACH:-0}" = 1 ] || echo "--time-budget $((limit - ${CMP_MARGIN:-60}))")
+    run="d=\$(for f in runs/compare/*/; do [ -d \"\$f\" ] && ! grep -qs '\"finished\": true' \"\$f/summary.json\" && echo \"\$f\"; done | head -1)
+      if [ -n \"\$d\" ]; then echo \"resuming \$d\"; python3 -u -m guitar_jax.run --resume \"\$d\" $budget --no-progress
       else python3 -u -m guitar_jax.run --env ${CMP_ENV:-humanoid_long_thigh} --algo ${CMP_ALGOS:-guitar,mm,bc,bc_mix} \
-        --preset paper --seeds ${CMP_SEEDS:-5} ${CMP_SETS:-} --time-budget $((limit - ${CMP_MARGIN:-60})) --no-progress --out runs/compare; fi") ;;
+        --preset paper --seeds ${CMP_SEEDS:-5} ${CMP_SETS:-} $budget --no-progress --out runs/compare; fi"
+    if [ "${CMP_DETACH:-0}" = 1 ]; then cmd=(bash benchmarks/gpu/detached.sh compare $((limit - ${CMP_MARGIN:-60})) -- bash -c "$run")
+    else cmd=(bash -c "$run"); fi ;;
   # a figure of the paper (configs/experiments/${FIGURE:-time}.toml), stopped by --time-budget; the same command
   # on the warm machine resumes it from runs/figures/ (its replay checkpoints stay there; the rest comes back as $OUT/runs-figure.tar.gz); ${FIGURE_SETS}: --set ...
   figure) cmd=(python3 -u -m guitar_jax.experiments "${FIGURE:-time}" ${FIGURE_SETS:-} --no-progress
@@ -99,7 +107,8 @@ folder=runs/$([ "$what" = figure ] && echo figures || echo compare)
 if { [ "$what" = compare ] || [ "$what" = figure ]; } && [ -d $folder ]; then du -sh $folder; python3 -c "
 import os, shutil; shutil.copytree('$folder', os.environ['OUT'] + '/runs', dirs_exist_ok=True,
                                    ignore=shutil.ignore_patterns('checkpoints'))"
-  tar -czf "$OUT/runs-$what.tar.gz" --exclude=checkpoints -C "$folder" . && ls -l "$OUT/runs-$what.tar.gz"; fi
+  # (a detached run may be writing meanwhile: tar's "file changed as we read it" is no failure here)
+  tar -czf "$OUT/runs-$what.tar.gz" --exclude=checkpoints -C "$folder" . ; ls -l "$OUT/runs-$what.tar.gz"; fi
 # only what this call wrote (the committed results would crowd the files that come back)
 find benchmarks/results -maxdepth 1 -type f -newer /tmp/bench-start -exec cp {} "$OUT/results/" \;
 exit 0
