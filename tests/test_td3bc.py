@@ -297,6 +297,24 @@ def test_maze_bc_baseline_is_td3bc_with_the_q_term_zeroed():
     assert type(bc_policy(other, [_Rows(data)], jax.random.key(0))[0]).__name__ == "PolicyNetwork"
 
 
+def test_maze_bc_skips_the_critics_and_gives_the_actor_that_training_them_gives(monkeypatch):
+    """behaviour_clone does not train the critics, which its actor (Q term zeroed) never reads: its
+    actor equals that of the same pretraining steps with the critics trained beside it."""
+    monkeypatch.setattr(td3bc, "BC_CHUNK", 40)
+    cfg = td3bc.TD3BCConfig(hidden=(16,), batch_size=32, alpha=2.5)
+    data, key, steps = random_data(6, 4, 2, n=64), jax.random.key(5), 80
+    network, params, metrics = td3bc.behaviour_clone(cfg, data, key, steps)
+    assert "pretrain/critic_loss" not in metrics and int(metrics["pretrain/steps"]) == steps
+    learning = td3bc._bc_learning(cfg, data, steps)  # the same keys, chunks and steps, critics on
+    k_init, k = jax.random.split(key)
+    learner, with_critics = learning.init(k_init), None
+    for size, kc in zip(td3bc._chunks(steps), jax.random.split(k, len(td3bc._chunks(steps)))):
+        learner, with_critics = jax.jit(learning.pretrain, static_argnums=4)(learner, data, None, kc, size)
+    assert float(with_critics["pretrain/critic_loss"]) > 0  # the critics did train there
+    for x, y in zip(jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(learner.policy)):
+        np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-7)
+
+
 def test_maze_bc_of_several_seeds_in_one_program_is_each_seed_alone(monkeypatch):
     """behaviour_clone_seeds (experiment.bc_policies on the mazes): seed s's actor and metrics are
     those of behaviour_clone with keys[s], within float32 rounding; two chunks of one size (one

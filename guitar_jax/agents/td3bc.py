@@ -47,6 +47,7 @@ since an actor loss that reads no critic gains nothing by waiting for it.
 """
 
 import dataclasses
+import functools
 import math
 from typing import Any, Callable, NamedTuple
 
@@ -295,9 +296,11 @@ def make_learning(cfg: TD3BCConfig, obs_size: int, action_size: int, reward_fn: 
         metrics = jax.tree_util.tree_map(jnp.mean, metrics)
         return learner, {**metrics, "train/reward": jnp.mean(xs[1])}
 
-    def pretrain(learner: Learner, data: Transition, reward_params: Any, key: jax.Array, steps: int):
+    def pretrain(learner: Learner, data: Transition, reward_params: Any, key: jax.Array, steps: int,
+                 train_critics: bool = True):
         """`steps` pretraining steps (critic, actor with the Q term off, targets) on minibatches
-        drawn uniformly with replacement from data [N]; relabelled as in `update`."""
+        drawn uniformly with replacement from data [N]; relabelled as in `update`. train_critics
+        (static) False skips the critic steps: the actor, whose Q term is off, comes out the same."""
         chex.assert_rank(data.reward, 1)
         if cfg.bc_weight == 0:
             raise ValueError("pretrain_bc needs TD3BCConfig.bc_weight > 0 (its actor loss is the BC term alone)")
@@ -310,7 +313,7 @@ def make_learning(cfg: TD3BCConfig, obs_size: int, action_size: int, reward_fn: 
         xs = minibatches(flat, relabel(flat, reward_params), k_noise, (steps,))
 
         def one(learner, x):
-            learner, critic_metrics = critic_step(learner, *x)
+            learner, critic_metrics = critic_step(learner, *x) if train_critics else (learner, {})
             learner, actor_metrics = actor_step(learner, x[0], 0.0)
             return learner.replace(pretrain_steps=learner.pretrain_steps + 1), {**critic_metrics, **actor_metrics}
 
@@ -437,15 +440,16 @@ def behaviour_clone(cfg: TD3BCConfig, data: Transition, key: jax.Array, steps: i
     """The paper's maze BC baseline: "the TD3+BC optimizer for `steps` steps while zeroing out the
     component of the actor update that depends on rewards", on data [N] (e.g. the expert's
     `Dataset.transitions()`): `pretrain` (actor loss mean (pi(s) - a)^2 through TD3+BC's
-    deterministic actor and its data normalisation; the critics train on the data's rewards
-    beside it and are never read by the actor) in chunks of BC_CHUNK steps.
+    deterministic actor and its data normalisation) in chunks of BC_CHUNK steps. The critics are
+    not trained: with the Q term zeroed the actor never reads them, so it is the actor that training
+    them beside it gives (a test checks), at a fraction of the cost (benchmarks/maze_bc.py).
 
     Returns:
       (network, params, metrics): the deterministic actor, its PolicyParams, and the last
       chunk's means ("pretrain/bc_mse", ...) plus "pretrain/steps".
     """
     learning = _bc_learning(cfg, data, steps)
-    pretrain = jax.jit(learning.pretrain, static_argnums=4)
+    pretrain = jax.jit(functools.partial(learning.pretrain, train_critics=False), static_argnums=4)
     k_init, key = jax.random.split(key)
     learner, metrics = learning.init(k_init), {}
     sizes = _chunks(steps)
@@ -466,7 +470,8 @@ def behaviour_clone_seeds(cfg: TD3BCConfig, data: Transition, keys: jax.Array, s
     learning = _bc_learning(cfg, data, steps)
 
     def pretrain(learners, data, keys, size):  # data closed over by the vmap, so unmapped
-        return jax.vmap(lambda learner, k: learning.pretrain(learner, data, None, k, size))(learners, keys)
+        return jax.vmap(lambda learner, k: learning.pretrain(learner, data, None, k, size, train_critics=False))(
+            learners, keys)
 
     pretrain = jax.jit(pretrain, static_argnums=3)
     split = jax.vmap(jax.random.split)(keys)  # [S, 2]: each seed's (k_init, key), as in `behaviour_clone`
