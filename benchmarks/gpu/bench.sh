@@ -86,13 +86,14 @@ case $what in
   # resumes the first folder of runs/compare/ not finished (a finished one is kept: CMP_ALGOS=bc,bc_mix then starts anew)
   # CMP_DETACH=1: the run is started once per machine in its own process session (benchmarks/gpu/detached.sh),
   # without --time-budget, and goes on between the chained calls, each of which waits on it for its
-  # limit less ${CMP_MARGIN} and returns the folder as it is then (no restart, restore or reload per call).
+  # limit less ${CMP_MARGIN} (and less the install's seconds) and returns the folder as it is then (no restart,
+  # restore or reload per call).
   compare) budget=$([ "${CMP_DETACH:-0}" = 1 ] || echo "--time-budget $((limit - ${CMP_MARGIN:-60}))")
     run="d=\$(for f in runs/compare/*/; do [ -d \"\$f\" ] && ! grep -qs '\"finished\": true' \"\$f/summary.json\" && echo \"\$f\"; done | head -1)
       if [ -n \"\$d\" ]; then echo \"resuming \$d\"; python3 -u -m guitar_jax.run --resume \"\$d\" $budget --no-progress
       else python3 -u -m guitar_jax.run --env ${CMP_ENV:-humanoid_long_thigh} --algo ${CMP_ALGOS:-guitar,mm,bc,bc_mix} \
         --preset paper --seeds ${CMP_SEEDS:-5} ${CMP_SETS:-} $budget --no-progress --out runs/compare; fi"
-    if [ "${CMP_DETACH:-0}" = 1 ]; then cmd=(bash benchmarks/gpu/detached.sh compare $((limit - ${CMP_MARGIN:-60})) -- bash -c "$run")
+    if [ "${CMP_DETACH:-0}" = 1 ]; then cmd=(bash benchmarks/gpu/detached.sh compare $((limit - ${CMP_MARGIN:-60} - SECONDS)) -- bash -c "$run")
     else cmd=(bash -c "$run"); fi ;;
   # a figure of the paper (configs/experiments/${FIGURE:-time}.toml), stopped by --time-budget; the same command
   # on the warm machine resumes it from runs/figures/ (its replay checkpoints stay there; the rest comes back as $OUT/runs-figure.tar.gz); ${FIGURE_SETS}: --set ...
