@@ -39,11 +39,12 @@ covers the variants by two fields:
   alpha=2.5, bc_weight=1 (default)  TD3+BC;
   alpha=2.5, bc_weight=0            the public IRL code's solver (normalised Q term, no BC term);
   alpha=None, bc_weight=0           pure TD3 (lambda = 1: -mean Q_1);
-  alpha=0, bc_weight=1              the BC baseline (lambda = 0; the critics still train).
+  alpha=0, bc_weight=1              the BC baseline (lambda = 0: the actor reads no critic).
 `optimistic=True` gives the public code's optimistic Adam. `pretrain_bc` is the TD3+BC optimizer
-with the Q term zeroed on a fixed dataset (the 10k-step pretraining, or with 500k steps the BC
-baseline): every pretraining step updates the critics, the actor and both targets, with no delay,
-since an actor loss that reads no critic gains nothing by waiting for it.
+with the Q term zeroed on a fixed dataset (the 10k-step pretraining): every pretraining step
+updates the critics, the actor and both targets, with no delay, since an actor loss that reads no
+critic gains nothing by waiting for it. The 500k-step BC baseline (`behaviour_clone`) is the same
+actor steps without the critics' (`train_critics=False`): nothing it returns reads them.
 """
 
 import dataclasses
