@@ -48,19 +48,49 @@ BC_ALGOS = ("bc", "bc_mix")
 MEMBER_KEYS = {"algo", "reset", "alpha", "reset_mode"}
 
 
+# A variant of an IRL algorithm, "guitar@alpha=0.25", is one more member of the program (an
+# ablation beside the algorithm itself); it may change only what a member may differ in.
+VARIANT_KEYS = tuple(sorted(MEMBER_KEYS - {"algo"}))
+
+
+def split_label(label: str) -> tuple[str, dict[str, str]]:
+    """"guitar@alpha=0.25@reset=mix" -> ("guitar", {"alpha": "0.25", "reset": "mix"}); "mm" -> ("mm", {}).
+    Raises ConfigError naming the fix for a bad key, a missing value or a variant of a BC baseline."""
+    algo, *parts = [p.strip() for p in label.split("@")]
+    variant = {}
+    for part in parts:
+        key, sep, value = (x.strip() for x in part.partition("="))
+        if not sep or not key or not value:
+            raise ConfigError(f"--algo {label!r}: a variant is ALGO@KEY=VALUE (e.g. guitar@alpha=0.25), got {part!r}")
+        if key not in VARIANT_KEYS:
+            raise ConfigError(f"--algo {label!r}: a variant may set only {', '.join(VARIANT_KEYS)} (what the "
+                              f"members of one program may differ in); pass {key} to every algorithm with --set")
+        variant[key] = value
+    if variant and algo in BC_ALGOS:
+        raise ConfigError(f"--algo {label!r}: {algo} trains no learner, so it has no variants; variants are "
+                          f"of {', '.join(a for a in ALGOS if a not in BC_ALGOS)}")
+    return algo, variant
+
+
 def parse_algos(text: str) -> list[str]:
-    """"guitar,mm" -> ["guitar", "mm"]; "all" -> every algorithm. Raises ConfigError naming a bad one."""
+    """"guitar,mm" -> ["guitar", "mm"]; "all" -> every algorithm; variants ("guitar@alpha=0.25")
+    are kept as written. Raises ConfigError naming a bad one."""
     names = list(ALGOS) if text.strip() == "all" else [a.strip() for a in text.split(",") if a.strip()]
-    bad = [a for a in names if a not in ALGOS]
+    bad = [a for a in names if split_label(a)[0] not in ALGOS]
     if bad or not names:
         raise ConfigError(f"--algo {text!r}: unknown algorithm(s) {', '.join(bad) or '(none given)'}; valid: "
-                          f"{', '.join(ALGOS)}, a comma-separated list of them, or all")
+                          f"{', '.join(ALGOS)}, a comma-separated list of them, or all; a variant is "
+                          f"ALGO@KEY=VALUE with KEY one of {', '.join(VARIANT_KEYS)}")
     return list(dict.fromkeys(names))
 
 
 def configs_for(algos: list[str], env: str, preset: str, overrides: dict) -> dict[str, Config]:
-    """One config per algorithm; the IRL ones must differ only in their reset distribution."""
-    cfgs = {a: sweep_lib.sweep_config(load_config(a, env, preset, overrides)) for a in algos}
+    """One config per algorithm or variant (its label the key); the IRL ones must differ only in
+    their reset distribution. A variant's keys take precedence over `overrides`."""
+    cfgs = {}
+    for label in algos:
+        algo, variant = split_label(label)
+        cfgs[label] = sweep_lib.sweep_config(load_config(algo, env, preset, {**overrides, **variant}))
     check_sweepable(cfgs)
     return cfgs
 
@@ -79,7 +109,7 @@ def is_comparison(args) -> bool:
     """Whether the CLI's arguments ask for a comparison run (or resume one)."""
     if args.resume is not None:
         return (Path(args.resume) / "comparison.json").is_file()
-    return bool(args.algo) and ("," in args.algo or args.algo.strip() == "all")
+    return bool(args.algo) and ("," in args.algo or "@" in args.algo or args.algo.strip() == "all")
 
 
 def resolve(args, overrides: dict) -> tuple[dict[str, Config], Path | None]:

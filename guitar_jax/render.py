@@ -101,14 +101,15 @@ def learner_file(folder: Path, seed: int) -> Path:
     return path
 
 
-def panels(cfg: Config, env, path: Path, seed: int) -> list[Panel]:
-    """The learner, then the expert and pi* of cfg that can act on env (a missing one is noted)."""
+def panels(cfg: Config, env, path: Path, seed: int, name: str | None = None) -> list[Panel]:
+    """The learner (labelled `name`, default cfg.algo), then the expert and pi* of cfg that can act
+    on env (a missing one is noted)."""
     network, params, _ = load_policy(path)
     if (network.obs_size, network.action_size) != (env.observation_size, env.action_size):
         raise ConfigError(f"{path}: a policy of {network.obs_size} observations and {network.action_size} actions, "
                           f"but {env.name} has {env.observation_size} and {env.action_size}; the file is not this "
                           "run's learner")
-    out = [Panel(f"{cfg.algo} seed {seed}", network, params)]
+    out = [Panel(f"{name or cfg.algo} seed {seed}", network, params)]
     found = {label: (name, net, p) for label, name, net, p in reference_policies(cfg, env)}
     for label, name in (("expert", cfg.expert_policy), ("pi*", cfg.realizable_policy)):
         if label in found:
@@ -339,11 +340,12 @@ def render(run_dir: Path, out: Path | None = None, algo: str | None = None, seed
     cfg, folder, comparison = resolve_run(run_dir, algo)
     path = learner_file(folder, seed)
     env = make_env(cfg.env)
-    out = Path(out) if out is not None else run_dir / (f"{cfg.algo}-video.mp4" if comparison else "video.mp4")
+    name = folder.name if comparison else cfg.algo  # a comparison's label: an algorithm or its variant
+    out = Path(out) if out is not None else run_dir / (f"{name}-video.mp4" if comparison else "video.mp4")
     steps = min(500, env.episode_length) if steps is None else steps
     fps = 1.0 / env.dt if fps is None else fps  # real time
     check_options(out, steps, env.episode_length, width, height, fps)
-    shown = panels(cfg, env, path, seed)
+    shown = panels(cfg, env, path, seed, name)
     check_gl()  # no OpenGL: say so before the rollout's compile
     _enable_compile_cache()  # an MJX rollout compiles for 15-60 s on a CPU: a second video skips it
     traj = rollout(env, shown, steps, jax.random.key(cfg.seed))

@@ -9,7 +9,7 @@ import pytest
 
 from guitar_jax import compare, experiments, render
 from guitar_jax import run as run_lib
-from guitar_jax.config import ConfigError
+from guitar_jax.config import ConfigError, diff
 from guitar_jax.stats import iqm_interval
 
 SETS = {"num_envs": 64, "disc_every": 10_240, "eval_every": 20_480, "eval_episodes": 8, "reference_episodes": 8,
@@ -23,6 +23,26 @@ def test_algo_lists_are_parsed_and_bad_names_named():
     assert set(compare.parse_algos("all")) == {"guitar", "filter", "mm", "bc", "bc_mix"}
     with pytest.raises(ConfigError, match="unknown algorithm.*gutar.*valid: "):
         compare.parse_algos("gutar,mm")
+
+
+def test_variants_are_members_that_differ_in_their_reset_keys_only():
+    """guitar@alpha=0.25 is guitar's config with alpha 0.25 (over a --set alpha), one more member of
+    the program; a variant of another key, of a BC baseline or without a value is refused, naming why."""
+    assert compare.parse_algos("guitar,guitar@alpha=0.25,mm") == ["guitar", "guitar@alpha=0.25", "mm"]
+    cfgs = compare.configs_for(["guitar", "guitar@alpha=0.25@reset=mix", "mm"], "pointmass", "cpu", {"alpha": "0.1"})
+    assert (cfgs["guitar"].alpha, cfgs["guitar@alpha=0.25@reset=mix"].alpha) == (0.1, 0.25)
+    assert cfgs["guitar@alpha=0.25@reset=mix"].algo == "guitar" and cfgs["guitar@alpha=0.25@reset=mix"].reset == "mix"
+    assert set(diff(cfgs["guitar"], cfgs["guitar@alpha=0.25@reset=mix"])) == {"alpha", "reset"}
+    with pytest.raises(ConfigError, match="may set only alpha, reset, reset_mode.*--set"):
+        compare.parse_algos("guitar@num_envs=8")
+    with pytest.raises(ConfigError, match="bc trains no learner"):
+        compare.parse_algos("guitar,bc@alpha=0.5")
+    with pytest.raises(ConfigError, match="ALGO@KEY=VALUE"):
+        compare.parse_algos("guitar@alpha")
+    with pytest.raises(ConfigError, match="unknown algorithm.*gutar@alpha=0.2"):
+        compare.parse_algos("gutar@alpha=0.2")
+    with pytest.raises(ConfigError, match="alpha must lie in"):
+        compare.configs_for(["guitar@alpha=2"], "pointmass", "cpu", {})
 
 
 def test_algorithms_whose_configs_differ_beyond_their_resets_are_refused():
@@ -92,30 +112,32 @@ def test_a_resumed_comparison_keeps_its_bc_baselines(tmp_path, monkeypatch, capl
 
 @pytest.mark.slow
 def test_comparison_run_matches_runs_alone_and_writes_one_table(tmp_path, monkeypatch, capsys):
-    """mm,guitar,bc on pointmass, 2 seeds, stopped by --time-budget and resumed: one program for mm
-    and guitar; the mm member's evaluation returns equal those of `--algo mm` alone (same keys;
-    within the float32 drift of vmapping 4 learners instead of 2, tests/test_sweep.py), the folder
-    holds per-algorithm metrics, curves and a summary table with every algorithm."""
+    """mm,guitar@alpha=0.25,bc on pointmass, 2 seeds, stopped by --time-budget and resumed: one
+    program for mm and the GUITAR variant; the variant member's evaluation returns equal those of
+    `--algo guitar --set alpha=0.25` alone (same keys; within the float32 drift of vmapping 4
+    learners instead of 2, tests/test_sweep.py), the folder holds per-algorithm metrics, curves and
+    a summary table with every algorithm."""
     monkeypatch.setattr(run_lib, "prefer_eigen_dots", lambda: None)  # keep this process's XLA flags
+    variant = "guitar@alpha=0.25"
     # Stopped by its time budget after the first evaluation, then resumed from its checkpoint.
-    assert run_lib.main(CLI + ["--algo", "mm,guitar,bc", "--out", str(tmp_path / "cmp"), "--time-budget", "1e-6"]) == 0
+    assert run_lib.main(CLI + ["--algo", f"mm,{variant},bc", "--out", str(tmp_path / "cmp"), "--time-budget", "1e-6"]) == 0
     run_dir = next((tmp_path / "cmp").iterdir())
     assert json.loads((run_dir / "summary.json").read_text())["stopped_by"] == "time_budget"
     assert len((run_dir / "mm" / "metrics.jsonl").read_text().splitlines()) == 1
     assert run_lib.main(["--resume", str(run_dir), "--no-progress"]) == 0
     for name in ("comparison.json", "references.json", "curves.png", "summary.json", "summary.md",
-                 "mm/metrics.jsonl", "guitar/metrics.jsonl", "bc/metrics.jsonl", "mm/policies/seed1.msgpack",
-                 "guitar/policies/seed0.msgpack"):
+                 "mm/metrics.jsonl", f"{variant}/metrics.jsonl", "bc/metrics.jsonl", "mm/policies/seed1.msgpack",
+                 f"{variant}/policies/seed0.msgpack"):
         assert (run_dir / name).is_file(), name
     summary = json.loads((run_dir / "summary.json").read_text())
-    assert set(summary["algorithms"]) == {"mm", "guitar", "bc"} and summary["finished"]
+    assert set(summary["algorithms"]) == {"mm", variant, "bc"} and summary["finished"]
     table = (run_dir / "summary.md").read_text()
-    assert all(f"| {a} |" in table for a in ("mm", "guitar", "bc"))
-    mm_rows = [json.loads(line) for line in (run_dir / "mm" / "metrics.jsonl").read_text().splitlines()]
-    swept = [row["eval/returns"] for row in mm_rows]
-    assert mm_rows[0]["time/wall_s"] < mm_rows[1]["time/wall_s"] <= summary["wall_clock_s"]  # counts both calls
+    assert all(f"| {a} |" in table for a in ("mm", variant, "bc"))
+    rows = [json.loads(line) for line in (run_dir / variant / "metrics.jsonl").read_text().splitlines()]
+    swept = [row["eval/returns"] for row in rows]
+    assert rows[0]["time/wall_s"] < rows[1]["time/wall_s"] <= summary["wall_clock_s"]  # counts both calls
 
-    assert run_lib.main(CLI + ["--algo", "mm", "--out", str(tmp_path / "alone")]) == 0
+    assert run_lib.main(CLI + ["--algo", "guitar", "--set", "alpha=0.25", "--out", str(tmp_path / "alone")]) == 0
     alone_dir = next((tmp_path / "alone").iterdir())
     alone = [json.loads(line)["eval/returns"] for line in (alone_dir / "metrics.jsonl").read_text().splitlines()]
     assert len(swept) == len(alone) == 2

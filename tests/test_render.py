@@ -116,6 +116,23 @@ def make_comparison(folder):
     make_run(folder / "guitar")
 
 
+@pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")
+def test_a_comparisons_variant_renders_under_its_own_name(gl, tmp_path):
+    """--algo guitar@alpha=0.25 of a comparison folder reads that member's config and policies and
+    writes RUN_DIR/guitar@alpha=0.25-video.mp4 by default, beside (not over) guitar's video."""
+    run = tmp_path / "cmp"
+    variant = "guitar@alpha=0.25"
+    configs = {a: load_config("guitar", "pointmass", "cpu", over).to_dict()
+               for a, over in (("guitar", {}), (variant, {"alpha": "0.25"}))}
+    run.mkdir()
+    (run / "comparison.json").write_text(json.dumps({"algos": list(configs), "not_applicable": {}, "configs": configs}))
+    make_run(run / variant)
+    cfg, folder, comparison = render.resolve_run(run, variant)
+    assert (cfg.alpha, folder, comparison) == (0.25, run / variant, True)
+    assert render.main([str(run), "--algo", variant, "--steps", "2"]) == 0
+    assert (run / f"{variant}-video.mp4").is_file() and not (run / "guitar-video.mp4").exists()
+
+
 @pytest.mark.parametrize("case, argv, expected", [
     ("empty", [], "{run}: no config.json or comparison.json there; pass a run folder written by python -m guitar_jax.run"),
     ("config only", [], "{run}: no policies/ folder"),
