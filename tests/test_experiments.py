@@ -14,12 +14,16 @@ EXPECTED = {
     "no_model": (("ant", "humanoid", "hopper"), "paper", 5),
     "dynamics_gpu": (("ant_long_legs", "humanoid_long_thigh"), "gpu", 3),
 }
+# Ablations beside them: their settings, members, preset and seeds.
+ABLATIONS = {
+    "dynamics_alpha": (("humanoid_long_thigh",), ("guitar", "guitar@alpha=0.25", "guitar@alpha=0.1", "mm"), "paper", 5),
+}
 
 
 def test_every_figure_resolves_to_one_program_per_setting():
     """Each figure's settings load at its preset, the IRL algorithms of a setting can share one
     sweep program (compare.check_sweepable), and the seeds are the figure's."""
-    assert experiments.names() == sorted(EXPECTED)
+    assert experiments.names() == sorted({**EXPECTED, **ABLATIONS})
     for name, (settings, preset, seeds) in EXPECTED.items():
         figure = experiments.load(name)
         assert (figure.settings, figure.preset, figure.seeds) == (settings, preset, seeds), name
@@ -29,6 +33,19 @@ def test_every_figure_resolves_to_one_program_per_setting():
             assert set(cfgs) == set(figure.algos)
             assert all(c.seeds == seeds and c.preset == preset and c.env == setting for c in cfgs.values())
     assert experiments.load("dynamics_gpu").departure  # the gpu scale is labelled a departure
+
+
+def test_an_ablation_is_one_program_of_variants():
+    """dynamics_alpha: GUITAR at three alphas beside MM in one program, its departures labelled."""
+    for name, (settings, algos, preset, seeds) in ABLATIONS.items():
+        figure = experiments.load(name)
+        assert (figure.settings, figure.algos, figure.preset, figure.seeds) == (settings, algos, preset, seeds)
+        assert figure.departure
+        for setting in settings:
+            cfgs = experiments.configs(figure, setting)
+            assert [cfgs[a].alpha for a in algos[:3]] == [0.5, 0.25, 0.1] and cfgs["mm"].reset == "start"
+            assert all(c.num_envs == 16 and c.sac.train_freq == 4 and c.reward_shift == "learner_max"
+                       for c in cfgs.values())
 
 
 def test_unknown_figures_and_keys_are_named(tmp_path, monkeypatch, capsys):
