@@ -62,6 +62,8 @@ def split_label(label: str) -> tuple[str, dict[str, str]]:
         key, sep, value = (x.strip() for x in part.partition("="))
         if not sep or not key or not value:
             raise ConfigError(f"--algo {label!r}: a variant is ALGO@KEY=VALUE (e.g. guitar@alpha=0.25), got {part!r}")
+        if key in variant:
+            raise ConfigError(f"--algo {label!r}: {key} is set twice; give each key once")
         if key not in VARIANT_KEYS:
             raise ConfigError(f"--algo {label!r}: a variant may set only {', '.join(VARIANT_KEYS)} (what the "
                               f"members of one program may differ in); pass {key} to every algorithm with --set")
@@ -73,10 +75,13 @@ def split_label(label: str) -> tuple[str, dict[str, str]]:
 
 
 def parse_algos(text: str) -> list[str]:
-    """"guitar,mm" -> ["guitar", "mm"]; "all" -> every algorithm; variants ("guitar@alpha=0.25")
-    are kept as written. Raises ConfigError naming a bad one."""
+    """"guitar,mm" -> ["guitar", "mm"]; "all" -> every algorithm; a variant is written without
+    spaces ("guitar @ alpha=0.25" -> "guitar@alpha=0.25", its folder's name). Raises ConfigError
+    naming a bad one."""
     names = list(ALGOS) if text.strip() == "all" else [a.strip() for a in text.split(",") if a.strip()]
-    bad = [a for a in names if split_label(a)[0] not in ALGOS]
+    split = [split_label(a) for a in names]
+    names = [algo + "".join(f"@{k}={v}" for k, v in variant.items()) for algo, variant in split]
+    bad = [a for a, (algo, _) in zip(names, split) if algo not in ALGOS]
     if bad or not names:
         raise ConfigError(f"--algo {text!r}: unknown algorithm(s) {', '.join(bad) or '(none given)'}; valid: "
                           f"{', '.join(ALGOS)}, a comma-separated list of them, or all; a variant is "

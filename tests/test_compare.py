@@ -28,7 +28,9 @@ def test_algo_lists_are_parsed_and_bad_names_named():
 def test_variants_are_members_that_differ_in_their_reset_keys_only():
     """guitar@alpha=0.25 is guitar's config with alpha 0.25 (over a --set alpha), one more member of
     the program; a variant of another key, of a BC baseline or without a value is refused, naming why."""
-    assert compare.parse_algos("guitar,guitar@alpha=0.25,mm") == ["guitar", "guitar@alpha=0.25", "mm"]
+    assert compare.parse_algos("guitar,guitar @ alpha = 0.25,mm") == ["guitar", "guitar@alpha=0.25", "mm"]
+    with pytest.raises(ConfigError, match="alpha is set twice"):
+        compare.parse_algos("guitar@alpha=0.1@alpha=0.2")
     cfgs = compare.configs_for(["guitar", "guitar@alpha=0.25@reset=mix", "mm"], "pointmass", "cpu", {"alpha": "0.1"})
     assert (cfgs["guitar"].alpha, cfgs["guitar@alpha=0.25@reset=mix"].alpha) == (0.1, 0.25)
     assert cfgs["guitar@alpha=0.25@reset=mix"].algo == "guitar" and cfgs["guitar@alpha=0.25@reset=mix"].reset == "mix"
