@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from guitar_jax import render
+from guitar_jax import compare, render
 from guitar_jax.config import load_config
 from guitar_jax.data import load_named_policy
 from guitar_jax.envs import make_env
@@ -105,15 +105,15 @@ def test_a_runner_past_the_models_floor_still_stands_on_a_checkered_floor(gl):
     assert model.geom_size[0, 0] == 20.0  # the env's own model kept
 
 
-def make_comparison(folder):
-    """A comparison folder: comparison.json and guitar's policies (mm has none)."""
-    cfg = load_config("guitar", "pointmass", "cpu")
+def make_comparison(folder, labels=("guitar", "mm", "bc"), saved="guitar"):
+    """A comparison folder of `labels` (algorithms or variants, as compare.configs_for builds them):
+    comparison.json and the policies of `saved` only."""
     folder.mkdir()
-    configs = {a: load_config(a, "pointmass", "cpu").to_dict() for a in ("guitar", "mm", "bc")}
+    configs = {a: c.to_dict() for a, c in compare.configs_for(list(labels), "pointmass", "cpu", {}).items()}
     (folder / "comparison.json").write_text(json.dumps({"algos": list(configs), "not_applicable": {},
                                                         "configs": configs}))
-    (folder / "config.json").write_text(cfg.to_json())
-    make_run(folder / "guitar")
+    (folder / "config.json").write_text(load_config("guitar", "pointmass", "cpu").to_json())
+    make_run(folder / saved)
 
 
 @pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")
@@ -122,11 +122,7 @@ def test_a_comparisons_variant_renders_under_its_own_name(gl, tmp_path):
     writes RUN_DIR/guitar@alpha=0.25-video.mp4 by default, beside (not over) guitar's video."""
     run = tmp_path / "cmp"
     variant = "guitar@alpha=0.25"
-    configs = {a: load_config("guitar", "pointmass", "cpu", over).to_dict()
-               for a, over in (("guitar", {}), (variant, {"alpha": "0.25"}))}
-    run.mkdir()
-    (run / "comparison.json").write_text(json.dumps({"algos": list(configs), "not_applicable": {}, "configs": configs}))
-    make_run(run / variant)
+    make_comparison(run, ("guitar", variant), saved=variant)
     cfg, folder, comparison = render.resolve_run(run, variant)
     assert (cfg.alpha, folder, comparison) == (0.25, run / variant, True)
     assert render.main([str(run), "--algo", variant, "--steps", "2"]) == 0
