@@ -3,7 +3,8 @@
 # ../shared/tools/gpu-wheels.sh's wheels, plus what the comparison's summary imports and the device image
 # lacks or holds at a version arch cannot import with (rliable 1.2.0, an sdist built to a wheel; arch 7.2.0;
 # pandas 2.3.3 with pytz and tzdata, which the image's pandas 3 no longer needs: a call of 2026-12-24 stopped on
-# `No module named 'pytz'`), less what neither `import mujoco` nor mjx loads (mujoco-studio, its wasm, pyopengl), so the
+# `No module named 'pytz'`), less what neither `import mujoco` nor mjx loads (mujoco-studio, its wasm, pyopengl) and what the image has at a
+# version our pins accept (tensorstore), so the
 # carry stays under its 64 MiB. statsmodels and patsy, which `import arch.bootstrap` loads, and matplotlib are
 # in the device image (the device library's KINDS.md lists its packages, read 2026-11-17), so they stay out.
 # Usage: bash benchmarks/gpu/wheels.sh
@@ -15,6 +16,9 @@ py312=(--no-deps --only-binary=:all: --python-version 3.12 --implementation cp -
 python3 -m pip download -q "${py312[@]}" arch==7.2.0 pandas==2.3.3 pytz==2026.6 tzdata==2026.6
 python3 -m pip wheel -q --no-deps -w .whl rliable==1.2.0  # pure Python: one wheel serves 3.12
 rm -f .whl/mujoco_studio-*.whl .whl/mujoco_studio_wasm-*.whl .whl/PyOpenGL-*.whl .whl/pyopengl-*.whl
+# tensorstore (21 MiB): the image's 0.1.85 meets orbax 0.12.13's `tensorstore>=0.1.84`, and with it the tree
+# (9 MiB on 2026-12-24, clips and figure folders included) no longer fits beside the wheels.
+rm -f .whl/tensorstore-*.whl
 # .gl: the GL loaders the device README names (0.4 MiB), so that MuJoCo renders there through EGL (the
 # figures' videos); bench.sh unpacks them when the call carries .gl.
 grep -qx '/.gl/' .git/info/exclude 2>/dev/null || echo '/.gl/' >> .git/info/exclude
