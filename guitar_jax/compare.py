@@ -39,6 +39,7 @@ from guitar_jax.policy import save_learners
 from guitar_jax.resets import Rollin
 from guitar_jax.run import _host, _summarise, check_finite, check_references, fresh_folder, run_bc
 from guitar_jax.run_log import RunLog
+from guitar_jax.score_format import score_decimals
 from guitar_jax.stats import iqm_interval
 
 log = logging.getLogger("guitar_jax.run")
@@ -333,6 +334,9 @@ def to_fraction_of_pi_star(steps, returns, walls, references: dict, fraction: fl
 def summary_table(summary: dict) -> str:
     """summary.md: one row per algorithm, final ground-truth return over seeds."""
     refs = summary["references"]
+    scores = [*refs.values(), *(r for s in summary["algorithms"].values() for r in s["returns"])]
+    seed_dec = score_decimals(scores)  # the IQM, mean and references carry one decimal more (up to 2)
+    stat_dec = min(seed_dec + 1, 2)
     lines = [f"# {summary['env']}: {summary['preset']} preset, {summary['seeds']} seeds, "
              f"{summary['env_steps']:,} env steps per learner{'' if summary['finished'] else ' (stopped early)'}", "",
              "| algorithm | IQM [95% CI] | mean +- s.e. | per seed | env steps to 90% of pi* | wall-clock then |",
@@ -342,11 +346,11 @@ def summary_table(summary: dict) -> str:
         reached = s.get("to_90pct_pi_star")
         to_target = ("offline" if algo in BC_ALGOS else "not reached") if reached is None else \
             f"{reached['env_steps']:,} | {reached['wall_s'] / 60:.1f} min"
-        lines.append(f"| {algo} | {s['iqm']:.1f} [{lo:.1f}, {hi:.1f}] | {s['mean']:.1f} +- {s['se']:.1f} | "
-                     f"{', '.join(f'{r:.0f}' for r in s['returns'])} | {to_target}{' |' if reached is None else ''} |")
+        lines.append(f"| {algo} | {s['iqm']:.{stat_dec}f} [{lo:.{stat_dec}f}, {hi:.{stat_dec}f}] | {s['mean']:.{stat_dec}f} +- {s['se']:.{stat_dec}f} | "
+                     f"{', '.join(f'{r:.{seed_dec}f}' for r in s['returns'])} | {to_target}{' |' if reached is None else ''} |")
     for algo, why in summary["not_applicable"].items():
         lines.append(f"| {algo} | not applicable | {why.split(':')[0]} | | | |")
-    shown = ", ".join(f"{k} {v:.1f}" for k, v in refs.items() if v is not None)
+    shown = ", ".join(f"{k} {v:.{stat_dec}f}" for k, v in refs.items() if v is not None)
     cards = ", ".join(sorted(set(summary.get("devices", [])))) or "unknown"
     return "\n".join(lines + ["", f"References (ground-truth return on the learner env): {shown}.",
                                f"Wall-clock {summary['wall_clock_s'] / 60:.1f} min on {cards} (every call of the run).", ""])

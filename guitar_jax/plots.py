@@ -9,6 +9,8 @@ matplotlib.use("Agg")  # no display on training machines
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from guitar_jax.score_format import score_decimals  # noqa: E402
+
 
 def learning_curve(run_dir: Path, references: dict[str, float], title: str) -> Path:
     """Plots eval/return (mean and s.e. over seeds) against env steps with reference lines."""
@@ -23,11 +25,12 @@ def learning_curve(run_dir: Path, references: dict[str, float], title: str) -> P
         ax.plot(steps, mean, color="C0", label=f"learner ({returns.shape[1]} seed{'s' * (returns.shape[1] > 1)})")
         ax.fill_between(steps, mean - se, mean + se, color="C0", alpha=0.25)
     styles = {"expert": ("k", "--"), "pi*": ("C2", "--"), "bc": ("C1", ":"), "random": ("C3", ":")}
+    dec = score_decimals(references.values())
     for name, value in references.items():
         if value is None or not np.isfinite(value):
             continue
         color, ls = styles.get(name, ("gray", "-."))
-        ax.axhline(value, color=color, linestyle=ls, label=f"{name} ({value:.0f})")
+        ax.axhline(value, color=color, linestyle=ls, label=f"{name} ({value:.{dec}f})")
     ax.set_xlabel("env steps")
     ax.set_ylabel("ground-truth return")
     ax.set_title(title)
@@ -56,15 +59,16 @@ def comparison_curves(run_dir: Path, curves: dict, offline: dict, references: di
             ax.plot(x, point, color=f"C{n}", label=f"{algo} (IQM, {returns.shape[1]} seeds)")
             ax.fill_between(x, lo, hi, color=f"C{n}", alpha=0.2)
     styles = {"expert": ("k", "--"), "pi*": ("C7", "--"), "random": ("C3", ":")}
+    dec = score_decimals([*references.values(), *(s["iqm"] for s in offline.values())])
     for ax in axes:
         for n, (algo, s) in enumerate(offline.items(), start=len(curves)):
-            ax.axhline(s["iqm"], color=f"C{n}", linestyle="-.", label=f"{algo} ({s['iqm']:.0f})")
+            ax.axhline(s["iqm"], color=f"C{n}", linestyle="-.", label=f"{algo} ({s['iqm']:.{dec}f})")
             ax.axhspan(*s["iqm_ci95"], color=f"C{n}", alpha=0.1)
         for name, value in references.items():
             if name == "bc" or value is None or not np.isfinite(value):
                 continue
             color, ls = styles.get(name, ("gray", "-."))
-            ax.axhline(value, color=color, linestyle=ls, linewidth=1, label=f"{name} ({value:.0f})")
+            ax.axhline(value, color=color, linestyle=ls, linewidth=1, label=f"{name} ({value:.{dec}f})")
         ax.grid(alpha=0.3)
     axes[0].set_xlabel("env steps per learner")
     axes[1].set_xlabel("wall-clock of the run (min, setup and compiles included)")

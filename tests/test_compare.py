@@ -85,6 +85,18 @@ def test_steps_to_90_percent_of_pi_star_reads_the_iqm_curve():
     rows = {line.split("|")[1].strip(): line.count("|") for line in table.splitlines() if line.startswith("| ")}
     assert len(set(rows.values())) == 1  # every row has the header's columns
     assert "| 30 | 3.0 min |" in table and "| not reached |" in table and "3.3 min on cpu" in table
+    assert "| 90.0 [80.0, 95.0] | 76.0 +- 30.0 | 89, 90, 91, 0, 200 |" in table  # returns of 100s: whole seeds
+
+
+def test_summary_table_keeps_the_decimals_of_a_small_scale():
+    """The time maze scores metres (0-4): whole numbers would print its seeds as "3, 3, 3"."""
+    table = compare.summary_table({
+        "env": "antmaze_time", "preset": "paper", "seeds": 3, "env_steps": 0, "finished": True, "devices": ["cpu"],
+        "wall_clock_s": 60.0, "not_applicable": {}, "references": {"random": 0.09, "expert": 2.93, "pi*": 2.5},
+        "algorithms": {"bc": {"iqm": 2.951, "iqm_ci95": [2.76, 3.17], "mean": 2.95, "se": 0.08,
+                              "returns": [3.2, 3.12, 2.89], "to_90pct_pi_star": None}}})
+    assert "| bc | 2.95 [2.76, 3.17] | 2.95 +- 0.08 | 3.20, 3.12, 2.89 | offline |" in table
+    assert "random 0.09, expert 2.93, pi* 2.50" in table
 
 
 def test_a_resumed_comparison_keeps_its_bc_baselines(tmp_path, monkeypatch, caplog):
