@@ -51,7 +51,7 @@ def group_of(name: str) -> str:
 
 def device_events(trace_file: Path) -> list[dict]:
     """The trace's complete events on device threads: a GPU's streams ("/device:..." processes),
-    or on a CPU the XLA client's op thread; the CPU's "end: " markers are left out."""
+    or on a CPU the XLA client's op threads, without their "end: " markers and executor spans."""
     trace = json.load(gzip.open(trace_file))
     events = trace["traceEvents"] if isinstance(trace, dict) else trace
     processes, threads = {}, {}
@@ -65,7 +65,8 @@ def device_events(trace_file: Path) -> list[dict]:
     def on_device(e):
         if gpu:
             return processes.get(e["pid"], "").startswith("/device:")
-        return threads.get((e["pid"], e.get("tid")), "").startswith("tf_XLA") and not e["name"].startswith("end: ")
+        return (threads.get((e["pid"], e.get("tid")), "").startswith("tf_XLA")
+                and not e["name"].startswith(("end: ", "ThunkExecutor")))  # markers and the executor's own spans
     return leaves([e for e in events if e.get("ph") == "X" and "dur" in e and on_device(e)])
 
 

@@ -35,8 +35,9 @@ def test_gpu_trace_counts_the_streams_kernels_and_their_union(tmp_path):
 
 def test_cpu_trace_keeps_the_ops_not_the_spans_around_them(tmp_path):
     client = "tf_XLAPjRtCpuClient/123"
-    path = write_trace(tmp_path / "t.json.gz", {1: "/host:CPU"}, {(1, 3): client, (1, 4): "python"},
-                       [op(1, 3, 0, 100, "ThunkExecutor::Execute"), op(1, 3, 5, 90, "while.1"),
+    path = write_trace(tmp_path / "t.json.gz", {1: "/host:CPU"}, {(1, 3): client, (1, 4): "python", (1, 5): client},
+                       [op(1, 5, 0, 100, "ThunkExecutor::Execute (wait for completion)"),  # alone on its thread
+                        op(1, 3, 0, 100, "ThunkExecutor::Execute"), op(1, 3, 5, 90, "while.1"),
                         op(1, 3, 10, 20, "dot.2"), op(1, 3, 30, 0, "end: dot.2"), op(1, 3, 40, 30, "fusion.3"),
                         op(1, 4, 0, 100, "PjitFunction(step)")])
     events = device_events(path)
