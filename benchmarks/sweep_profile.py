@@ -70,6 +70,12 @@ def device_events(trace_file: Path) -> list[dict]:
     return leaves([e for e in events if e.get("ph") == "X" and "dur" in e and on_device(e)])
 
 
+def trace_names(trace_file: Path) -> list[str]:
+    trace = json.load(gzip.open(trace_file))
+    events = trace["traceEvents"] if isinstance(trace, dict) else trace
+    return sorted({e["args"]["name"] for e in events if e.get("ph") == "M" and "name" in e.get("args", {})})
+
+
 def leaves(events: list[dict]) -> list[dict]:
     """The events that hold no other event of their thread: the ops themselves, not the while
     loops or executor spans around them (a CPU trace nests them; a GPU's kernels do not nest)."""
@@ -108,7 +114,10 @@ def profile_one(cfg, env, expert, buffer, learners: int, top: int = 12) -> dict:
         jax.block_until_ready(b["states"])
         wall = time.perf_counter() - t
         jax.profiler.stop_trace()
-        events = device_events(next(Path(folder).rglob("perfetto_trace.json.gz")))
+        trace_file = next(Path(folder).rglob("perfetto_trace.json.gz"))
+        events = device_events(trace_file)
+        if not events:  # a trace layout this reader does not know: name what it holds instead of a row of zeros
+            raise SystemExit(f"error: no device ops found in the trace; its processes and threads: {trace_names(trace_file)}")
     grad_steps = b["env_steps"] * cfg.sac.grad_steps // (cfg.num_envs * cfg.sac.train_freq)
     by_name, by_group = collections.defaultdict(lambda: [0, 0.0]), collections.defaultdict(lambda: [0, 0.0])
     for e in events:
