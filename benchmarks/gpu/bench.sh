@@ -79,9 +79,10 @@ case $what in
   sweep) cmd=(bash -c "for m in ${SWEEP_LEARNERS:-1 30 5 15}; do python3 -u benchmarks/sweep.py --no-small --learners \$m \
       --repeats ${SWEEP_REPEATS:-1} --warmup ${SWEEP_WARMUP:-0} --log $OUT/results/sweep.jsonl ${SWEEP_SETS:-}; done") ;;
   # where an iteration's time goes (benchmarks/sweep_profile.py): device ops per gradient step, busy vs wall-clock;
-  # ${PROFILE_LEARNERS} (default 1 10), ${SWEEP_SETS} as above (e.g. the 16 x 4 layout)
-  profile) cmd=(python3 -u benchmarks/sweep_profile.py --no-small --learners ${PROFILE_LEARNERS:-1 10} ${SWEEP_SETS:-}
-                --log "$OUT/results/sweep_profile.jsonl") ;;
+  # ${PROFILE_LEARNERS} (default 1 10), ${SWEEP_SETS} as above (e.g. the 16 x 4 layout); disc_every 1,280 (20 solver
+  # calls an iteration, not 156) keeps one iteration's trace to ~10^5 kernels: the per-gradient-step figures hold
+  profile) cmd=(python3 -u benchmarks/sweep_profile.py --no-small --learners ${PROFILE_LEARNERS:-1 10} --set disc_every=1280
+                ${SWEEP_SETS:-} --log "$OUT/results/sweep_profile.jsonl") ;;
   # SAC alone on the true reward at the paper preset (benchmarks/solver_control.py): the control for the IRL rows;
   # ${CONTROL_ENVS} (default ant_long_legs humanoid_long_thigh), ${CONTROL_SEEDS} (5), ${CONTROL_SETS} (e.g. the 16 x 4 layout)
   control) cmd=(bash -c "for e in ${CONTROL_ENVS:-ant_long_legs humanoid_long_thigh}; do python3 -u benchmarks/solver_control.py \
