@@ -84,9 +84,12 @@ case $what in
   profile) cmd=(python3 -u benchmarks/sweep_profile.py --no-small --learners ${PROFILE_LEARNERS:-1 10} --set disc_every=1280
                 ${SWEEP_SETS:-} --log "$OUT/results/sweep_profile.jsonl") ;;
   # SAC alone on the true reward at the paper preset (benchmarks/solver_control.py): the control for the IRL rows;
-  # ${CONTROL_ENVS} (default ant_long_legs humanoid_long_thigh), ${CONTROL_SEEDS} (5), ${CONTROL_SETS} (e.g. the 16 x 4 layout)
-  control) cmd=(bash -c "for e in ${CONTROL_ENVS:-ant_long_legs humanoid_long_thigh}; do python3 -u benchmarks/solver_control.py \
-      --env \$e --seeds ${CONTROL_SEEDS:-5} ${CONTROL_SETS:-} --out $OUT/runs/solver_control-\$e; done") ;;
+  # ${CONTROL_ENVS} (default ant_long_legs humanoid_long_thigh), ${CONTROL_SEEDS} (5), ${CONTROL_SETS} (e.g. the 16 x 4 layout).
+  # It has no resume, so it runs detached (as CMP_DETACH=1) into runs/control/, which each call copies to $OUT/runs-control:
+  # chain the calls on one warm machine (rc 75 = still running).
+  control) cmd=(bash benchmarks/gpu/detached.sh control $((limit - ${CMP_MARGIN:-60} - SECONDS)) -- bash -c "
+      for e in ${CONTROL_ENVS:-ant_long_legs humanoid_long_thigh}; do python3 -u benchmarks/solver_control.py \
+      --env \$e --seeds ${CONTROL_SEEDS:-5} ${CONTROL_SETS:-} --out runs/control/\$e; done") ;;
   paper) cmd=(python3 -u -m guitar_jax.run --env humanoid_long_thigh --preset paper --steps "${PAPER_STEPS:-1000000}"
               --time-budget $((limit - 60))
               --out "$OUT/runs") ;;
@@ -112,6 +115,7 @@ case $what in
 esac
 timeout "$limit" "${cmd[@]}" 2>&1 | grep -v "Failed to import warp" | tee -a "$OUT/log-$what.txt"
 folder=runs/$([ "$what" = figure ] && echo figures || echo compare)
+[ "$what" = control ] && [ -d runs/control ] && cp -r runs/control "$OUT/runs-control"  # the control's rows so far
 # Also one tarball (it came back whole on 2026-12-24): the device returns no file below $OUT/runs/RUN/ALGO/ (the algorithms'
 # metrics.jsonl and policies were left out as "(depth)"), and a single file at $OUT's top comes back.
 if { [ "$what" = compare ] || [ "$what" = figure ]; } && [ -d $folder ]; then du -sh $folder; python3 -c "
