@@ -39,7 +39,7 @@ from guitar_jax.policy import save_learners
 from guitar_jax.resets import Rollin
 from guitar_jax.run import _host, _summarise, check_finite, check_references, fresh_folder, run_bc
 from guitar_jax.run_log import RunLog
-from guitar_jax.score_format import score_decimals
+from guitar_jax.score_format import score_decimals, stat_decimals
 from guitar_jax.stats import iqm_interval
 
 log = logging.getLogger("guitar_jax.run")
@@ -335,8 +335,7 @@ def summary_table(summary: dict) -> str:
     """summary.md: one row per algorithm, final ground-truth return over seeds."""
     refs = summary["references"]
     scores = [*refs.values(), *(r for s in summary["algorithms"].values() for r in s["returns"])]
-    seed_dec = score_decimals(scores)  # the IQM, mean and references carry one decimal more (up to 2)
-    stat_dec = min(seed_dec + 1, 2)
+    seed_dec, stat_dec = score_decimals(scores), stat_decimals(scores)
     lines = [f"# {summary['env']}: {summary['preset']} preset, {summary['seeds']} seeds, "
              f"{summary['env_steps']:,} env steps per learner{'' if summary['finished'] else ' (stopped early)'}", "",
              "| algorithm | IQM [95% CI] | mean +- s.e. | per seed | env steps to 90% of pi* | wall-clock then |",

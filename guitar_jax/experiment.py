@@ -15,7 +15,7 @@ from guitar_jax.data import load_named_policy
 from guitar_jax.data.settings import get_datasets
 from guitar_jax.envs import make_env
 from guitar_jax.evaluate import make_joint_evaluator
-from guitar_jax.score_format import score_decimals
+from guitar_jax.score_format import stat_decimals
 
 log = logging.getLogger(__name__)
 
@@ -145,7 +145,7 @@ def reference_returns(exp: Experiment, key, with_bc: bool = True) -> dict:
     evaluate = make_joint_evaluator(env, tuple(p[1] for p in policies), cfg.reference_episodes)
     figures = evaluate(tuple(p[2] for p in policies), jnp.stack([p[3] for p in policies]))
     out.update({p[0]: float(f["eval/return"]) for p, f in zip(policies, figures)})
-    dec = min(score_decimals(out.values()) + 1, 2)  # the maze's success rates and metres keep their decimals
+    dec = stat_decimals(out.values())  # the maze's success rates and metres keep their decimals
     shown = ", ".join(f"{k} {'n/a' if v is None else f'{v:.{dec}f}'}" for k, v in out.items())
     log.info("reference returns: %s (%.0f s)", shown, time.time() - t0)
     return out

@@ -13,3 +13,8 @@ def score_decimals(values) -> int:
     finite = [abs(float(v)) for v in values if v is not None and math.isfinite(float(v))]
     largest = max(finite, default=0.0)
     return 0 if largest >= 100 else 1 if largest >= 10 else 2
+
+
+def stat_decimals(values) -> int:
+    """One decimal more than score_decimals (up to 2): for means, IQMs and references beside the scores."""
+    return min(score_decimals(values) + 1, 2)
