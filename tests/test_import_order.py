@@ -17,7 +17,7 @@ LEVELS = [
     ("leaf", ["guitar_jax.config", "guitar_jax.paths", "guitar_jax.types", "guitar_jax.version", "guitar_jax.nets",
               "guitar_jax.optim", "guitar_jax.policy", "guitar_jax.checkpoint", "guitar_jax.plots", "guitar_jax.run_log",
               "guitar_jax.brax_compat", "guitar_jax._quiet_import", "guitar_jax._xla_flags",
-              "guitar_jax.experts.recipes", "guitar_jax.stats"]),
+              "guitar_jax.experts.recipes", "guitar_jax.stats", "guitar_jax.score_format"]),
     ("envs", ["guitar_jax.envs"]),
     ("data", ["guitar_jax.data"]),
     ("resets", ["guitar_jax.resets"]),
