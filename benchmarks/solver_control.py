@@ -56,7 +56,7 @@ def run(cfg, out: Path) -> dict:
     from guitar_jax.stats import iqm_interval  # rliable's import is slow; only the summary needs it
 
     agent, env = make(cfg)
-    per_call = cfg.sac.train_freq * cfg.num_envs
+    per_call = loop.solver_steps_per_call(cfg, cfg.num_envs)
     calls = max(1, min(cfg.eval_every, cfg.total_env_steps) // per_call)
     n_evals = max(1, math.ceil(cfg.total_env_steps / (calls * per_call)))
     k_init, k_eval, k_ref = jax.random.split(jax.random.key(cfg.seed), 3)

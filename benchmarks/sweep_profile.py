@@ -28,6 +28,7 @@ import jax
 
 import guitar_jax as gj
 from guitar_jax.config import parse_sets
+from guitar_jax.irl import loop
 
 try:
     from benchmarks.common import machine, write_result
@@ -49,11 +50,15 @@ def group_of(name: str) -> str:
     return next((g for g, pattern in GROUPS if pattern.search(name)), "other")
 
 
-def device_events(trace_file: Path) -> list[dict]:
+def trace_events(trace_file: Path) -> list[dict]:
+    """Every event of a perfetto trace (a dict with traceEvents, or the bare list)."""
+    trace = json.load(gzip.open(trace_file))
+    return trace["traceEvents"] if isinstance(trace, dict) else trace
+
+
+def device_events(events: list[dict]) -> list[dict]:
     """The trace's complete events on device threads: a GPU's streams ("/device:..." processes),
     or on a CPU the XLA client's op threads, without their "end: " markers and executor spans."""
-    trace = json.load(gzip.open(trace_file))
-    events = trace["traceEvents"] if isinstance(trace, dict) else trace
     processes, threads = {}, {}
     for e in events:
         if e.get("ph") == "M" and e.get("name") == "process_name":
@@ -70,9 +75,7 @@ def device_events(trace_file: Path) -> list[dict]:
     return leaves([e for e in events if e.get("ph") == "X" and "dur" in e and on_device(e)])
 
 
-def trace_names(trace_file: Path) -> list[str]:
-    trace = json.load(gzip.open(trace_file))
-    events = trace["traceEvents"] if isinstance(trace, dict) else trace
+def trace_names(events: list[dict]) -> list[str]:
     return sorted({e["args"]["name"] for e in events if e.get("ph") == "M" and "name" in e.get("args", {})})
 
 
@@ -114,11 +117,11 @@ def profile_one(cfg, env, expert, buffer, learners: int, top: int = 12) -> dict:
         jax.block_until_ready(b["states"])
         wall = time.perf_counter() - t
         jax.profiler.stop_trace()
-        trace_file = next(Path(folder).rglob("perfetto_trace.json.gz"))
-        events = device_events(trace_file)
+        everything = trace_events(next(Path(folder).rglob("perfetto_trace.json.gz")))
+        events = device_events(everything)
         if not events:  # a trace layout this reader does not know: name what it holds instead of a row of zeros
-            raise SystemExit(f"error: no device ops found in the trace; its processes and threads: {trace_names(trace_file)}")
-    grad_steps = b["env_steps"] * cfg.sac.grad_steps // (cfg.num_envs * cfg.sac.train_freq)
+            raise SystemExit(f"error: no device ops found in the trace; its processes and threads: {trace_names(everything)}")
+    grad_steps = b["env_steps"] // loop.solver_steps_per_call(cfg, cfg.num_envs) * cfg.sac.grad_steps
     by_name, by_group = collections.defaultdict(lambda: [0, 0.0]), collections.defaultdict(lambda: [0, 0.0])
     for e in events:
         for table, key in ((by_name, e["name"][:80]), (by_group, group_of(e["name"]))):

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from benchmarks.sweep_profile import busy_seconds, device_events, group_of
+from benchmarks.sweep_profile import busy_seconds, device_events, group_of, trace_events
 
 
 def write_trace(path, processes, threads, events):
@@ -27,7 +27,7 @@ def test_gpu_trace_counts_the_streams_kernels_and_their_union(tmp_path):
                        [op(1, 1, 0, 500, "PjitFunction(step)"),  # host side: not a device op
                         op(2, 7, 10, 20, "sm90_xmma_gemm_f32"), op(2, 7, 40, 30, "loop_add_fusion"),
                         op(2, 8, 50, 40, "MemcpyD2D")])
-    events = device_events(path)
+    events = device_events(trace_events(path))
     assert sorted(e["name"] for e in events) == ["MemcpyD2D", "loop_add_fusion", "sm90_xmma_gemm_f32"]
     assert busy_seconds(events) == pytest.approx(70e-6)  # 10-30 and 40-90: the copy overlaps the fusion
     assert [group_of(e["name"]) for e in sorted(events, key=lambda e: e["ts"])] == ["matmul", "fusion", "copy"]
@@ -40,6 +40,6 @@ def test_cpu_trace_keeps_the_ops_not_the_spans_around_them(tmp_path):
                         op(1, 3, 0, 100, "ThunkExecutor::Execute"), op(1, 3, 5, 90, "while.1"),
                         op(1, 3, 10, 20, "dot.2"), op(1, 3, 30, 0, "end: dot.2"), op(1, 3, 40, 30, "fusion.3"),
                         op(1, 4, 0, 100, "PjitFunction(step)")])
-    events = device_events(path)
+    events = device_events(trace_events(path))
     assert sorted(e["name"] for e in events) == ["dot.2", "fusion.3"]
     assert busy_seconds(events) == pytest.approx(50e-6)
