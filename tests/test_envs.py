@@ -10,6 +10,7 @@ import pytest
 
 import guitar_jax as gj
 from guitar_jax.envs.build import DERIVED_FIELDS, build_model, model_diff, wall_boxes
+from guitar_jax.envs.core import physics_ok
 from guitar_jax.envs.spec import SpecError, load_spec
 
 _JIT = {}
@@ -234,6 +235,24 @@ def test_smoke(name):
     assert jax.tree.structure(r0) == jax.tree.structure(s)
     for x, y in zip(jax.tree.leaves(r0), jax.tree.leaves(s)):
         assert (x.shape, x.dtype, x.weak_type) == (y.shape, y.dtype, y.weak_type)
+
+
+def test_a_step_whose_physics_blows_up_is_undone_and_ends_the_episode():
+    """A NaN control (as a diverged policy sends) makes MJX's state NaN; the step keeps the last
+    finite state, pays 0 and ends the episode, so no NaN reaches a replay buffer or a normaliser."""
+    env = gj.make_env("pointmass")
+    reset, step = jax.jit(env.reset), jax.jit(env.step)
+    s0 = step(reset(jax.random.key(0)), jnp.full(env.action_size, 0.3, jnp.float32))
+    bad = step(s0, jnp.full(env.action_size, jnp.nan, jnp.float32))
+    assert float(bad.done) == 1.0 and float(bad.reward) == 0.0 and int(bad.info["t"]) == 2
+    np.testing.assert_array_equal(np.asarray(bad.obs), np.asarray(s0.obs))
+    np.testing.assert_array_equal(np.asarray(bad.pipeline_state.qvel), np.asarray(s0.pipeline_state.qvel))
+    good = step(s0, jnp.full(env.action_size, -0.5, jnp.float32))
+    assert float(good.done) == 0.0 and np.all(np.isfinite(np.asarray(good.obs)))
+    assert not np.array_equal(np.asarray(good.obs), np.asarray(s0.obs))
+    # Past native MuJoCo's bound (mjMAXVAL) counts as blown up too, though still finite.
+    huge = s0.pipeline_state.replace(qvel=s0.pipeline_state.qvel.at[0].set(1e11))
+    assert bool(physics_ok(s0.pipeline_state)) and not bool(physics_ok(huge))
 
 
 class _Data:

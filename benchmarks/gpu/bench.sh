@@ -4,7 +4,7 @@
 # lacks or holds at a version arch cannot import with: rliable 1.2.0 (an sdist: the wheel pip builds, from
 # its cache), arch 7.2.0, pandas 2.3.3 with pytz and tzdata (the image's pandas 3 lacks pytz). mujoco_studio, its wasm and pyopengl stay out: `import mujoco`
 # and mjx do not load them, and with them the carry passes its 64 MiB (2026-12-24: 56 MiB without).
-# Usage (device `run` command, .whl and .gl carried):  bash benchmarks/gpu/bench.sh suite|ppo_loop|vs_brax_ppo|env_wrappers|latency|ttt|sweep|profile|control|paper|compare|figure|bc_seeds [seconds]
+# Usage (device `run` command, .whl and .gl carried):  bash benchmarks/gpu/bench.sh suite|ppo_loop|vs_brax_ppo|env_wrappers|latency|ttt|sweep|profile|guard|control|paper|compare|figure|bc_seeds [seconds]
 #   suite:        python -m benchmarks --gpu ${SUITE_ARGS} (rows 1-5 at 4096+ envs, GUITAR with PPO at 4096 and 8192)
 #                 one 10-minute call holds rows 1-2; then SUITE_ARGS="--only 3", "--only 5 --peer-algos sac",
 #                 "--only 5 --peer-algos ppo" (the H200 run of 2026-12-21 took 563 + 522 + 599 s for 1-2, 3, 5's SAC half)
@@ -35,7 +35,7 @@
 #                 CMP_DETACH=1: the run goes on between chained calls in its own process session (no --time-budget;
 #                 each call waits on it, see the case below); e.g. with --set checkpoint_every=100 (no per-period save)
 set -u
-what=${1:?suite, ppo_loop, vs_brax_ppo, env_wrappers, latency, ttt, sweep, profile, control, paper, compare, figure or bc_seeds}; limit=${2:-560}
+what=${1:?suite, ppo_loop, vs_brax_ppo, env_wrappers, latency, ttt, sweep, profile, guard, control, paper, compare, figure or bc_seeds}; limit=${2:-560}
 OUT=${OUT:-/tmp/out}; export OUT; mkdir -p "$OUT/results"; touch /tmp/bench-start
 # The image's own versions of what the carried wheels could replace (a smaller carry leaves room), once.
 [ -f /tmp/site/.installed ] || python3 -m pip list 2>/dev/null | grep -i -E "^(jax|jaxlib|numpy|pandas|tensorstore|orbax-checkpoint|scipy) " \
@@ -83,6 +83,8 @@ case $what in
   # calls an iteration, not 156) keeps one iteration's trace to ~10^5 kernels: the per-gradient-step figures hold
   profile) cmd=(python3 -u benchmarks/sweep_profile.py --no-small --learners ${PROFILE_LEARNERS:-1 10} --set disc_every=1280
                 ${SWEEP_SETS:-} --log "$OUT/results/sweep_profile.jsonl") ;;
+  # what MjxEnv.step's blow-up guard costs (benchmarks/physics_guard.py): guarded vs unguarded steps at ${GUARD_BATCH:-4096} envs
+  guard) cmd=(python3 -u benchmarks/physics_guard.py --envs ${GUARD_ENVS:-ant humanoid} --batch "${GUARD_BATCH:-4096}" --steps 100 --rounds 3) ;;
   # SAC alone on the true reward at the paper preset (benchmarks/solver_control.py): the control for the IRL rows;
   # ${CONTROL_ENVS} (default ant_long_legs humanoid_long_thigh), ${CONTROL_SEEDS} (5), ${CONTROL_SETS} (e.g. the 16 x 4 layout).
   # It has no resume, so it runs detached (as CMP_DETACH=1) into runs/control/, which each call copies to $OUT/runs-control:

@@ -12,6 +12,9 @@ from guitar_jax.envs.build import body_fingerprint, build_model, fingerprint, wo
 from guitar_jax.envs.spec import load_spec
 from guitar_jax.envs.tasks import F32, make_task
 
+# Native MuJoCo's bound on a sane state (mjMAXVAL, checked by mj_checkPos / mj_checkVel).
+MAX_STATE_VALUE = 1e10
+
 
 class MjxEnv(Env):
     """An unbatched env of one registered variant.
@@ -96,18 +99,27 @@ class MjxEnv(Env):
         )
 
     def step(self, state: State, action: jax.Array) -> State:
-        """One env step: n_substeps of `mjx.step` with the action held."""
+        """One env step: n_substeps of `mjx.step` with the action held.
+
+        A step whose physics blows up (a NaN, or a coordinate past native MuJoCo's 1e10) is undone
+        and ends the episode with reward 0, as Playground's envs end one on a NaN. Native MuJoCo
+        resets such a simulation itself; MJX does not, and one NaN state would reach the replay
+        buffer, the observation normaliser and the discriminator of that learner (it stopped a
+        15-learner maze run on an H100 at 87% of its env steps, 2026-12-25).
+        """
         action = jnp.clip(action, -1.0, 1.0)
         ctrl = self._ctrl_lo + (action + 1.0) * 0.5 * (self._ctrl_hi - self._ctrl_lo)
         data0 = state.pipeline_state
         data = self.physics(data0.replace(ctrl=ctrl))
+        stable = physics_ok(data)
+        data = jax.tree.map(lambda new, old: jnp.where(stable, new, old), data, data0)
         reward, terminated, metrics, updates = self.task.reward(data0, data, ctrl, action, state.info, self.dt)
         info = {**state.info, **updates, "t": state.info["t"] + 1}
         return state.replace(
             pipeline_state=data,
             obs=self.task.observation(data, info["goal"]),
-            reward=reward,
-            done=terminated.astype(F32),
+            reward=jnp.where(stable, reward, 0.0).astype(F32),
+            done=jnp.where(stable, terminated.astype(F32), 1.0).astype(F32),
             metrics={**state.metrics, **metrics},
             info=info,
         )
@@ -123,3 +135,9 @@ class MjxEnv(Env):
 
     def __repr__(self) -> str:
         return f"MjxEnv({self.name!r}, obs={self.observation_size}, act={self.action_size}, H={self.episode_length})"
+
+
+def physics_ok(data: mjx.Data) -> jax.Array:
+    """[] bool: qpos and qvel finite and within MAX_STATE_VALUE."""
+    x = jnp.concatenate([data.qpos, data.qvel])
+    return jnp.all(jnp.isfinite(x) & (jnp.abs(x) <= MAX_STATE_VALUE))
