@@ -17,6 +17,7 @@ curves.png (IQM and 95% stratified-bootstrap interval over seeds per algorithm, 
 summary.json and summary.md (one table).
 """
 
+import dataclasses
 import datetime
 import json
 import logging
@@ -37,7 +38,7 @@ from guitar_jax.experiment import reference_returns, setup
 from guitar_jax.plots import comparison_curves
 from guitar_jax.policy import save_learners
 from guitar_jax.resets import Rollin
-from guitar_jax.run import _host, _summarise, check_finite, check_references, fresh_folder, run_bc
+from guitar_jax.run import NonFiniteError, _host, _summarise, check_finite, check_references, fresh_folder, run_bc
 from guitar_jax.run_log import RunLog
 from guitar_jax.score_format import score_decimals, stat_decimals
 from guitar_jax.stats import iqm_interval
@@ -200,21 +201,25 @@ def train(cfgs: dict[str, Config], run_dir: Path, *, time_budget: float | None =
     for algo in (a for a in runs if a in BC_ALGOS):
         finals[algo] = _stats(bc_returns(cfgs[algo], runs[algo], run_dir / algo, k_init, logger))
 
-    stopped_by, planned, env_steps, wall_before = "steps", 0, 0, 0.0
+    trained = LearnerRun()
     if learners:
-        stopped_by, planned, env_steps, curves, last, wall_before = _train_learners(
-            base, learners, runs, run_dir, k_init, k_eval, t_start, time_budget, progress, logger)
-        finals.update({a: {**_stats(last[a]), "to_90pct_pi_star": to_fraction_of_pi_star(*curves[a], references)}
-                       for a in learners if last.get(a) is not None})
+        trained = _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time_budget, progress, logger)
+        curves = trained.curves
+        finals.update({a: {**_stats(trained.last[a]), "to_90pct_pi_star": to_fraction_of_pi_star(*curves[a], references)}
+                       for a in learners if trained.last.get(a) is not None})
     comparison_curves(run_dir, curves, {a: finals[a] for a in finals if a in BC_ALGOS}, references,
                       f"{', '.join(runs)} on {base.env} ({base.preset} preset, {seeds} seeds)")
     summary = {"env": base.env, "preset": base.preset, "solver": base.solver, "seeds": seeds,
-               "finished": stopped_by == "steps", "stopped_by": stopped_by, "env_steps": env_steps,
-               "planned_env_steps": planned, "algorithms": finals, "not_applicable": skipped,
-               "references": references, "wall_clock_s": wall_before + time.time() - t_start,
+               "finished": trained.stopped_by == "steps", "stopped_by": trained.stopped_by, "env_steps": trained.env_steps,
+               "planned_env_steps": trained.planned, "algorithms": finals, "not_applicable": skipped,
+               "references": references, "wall_clock_s": trained.wall_before + time.time() - t_start,
                "devices": [d.device_kind for d in jax.devices()]}
+    if trained.error is not None:
+        summary["error"] = str(trained.error)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     (run_dir / "summary.md").write_text(summary_table(summary))
+    if trained.error is not None:  # the periods before it are in the table and curves; the run still fails
+        raise trained.error
     return summary
 
 
@@ -236,8 +241,24 @@ def bc_returns(cfg: Config, exp, folder: Path, key, logger: str = "jsonl") -> li
         bc_log.close()
 
 
-def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time_budget, progress, logger):
-    """The IRL algorithms' members in one sweep program: evaluation periods, checkpoints, metrics."""
+@dataclasses.dataclass
+class LearnerRun:
+    """What `_train_learners` leaves: why it stopped ("steps", "time_budget" or "non_finite", with the
+    error), env steps planned and done per learner, the curves {algo: (steps, returns, wall)}, the
+    last returns per algorithm and the wall-clock of earlier calls."""
+    stopped_by: str = "steps"
+    planned: int = 0
+    env_steps: int = 0
+    curves: dict = dataclasses.field(default_factory=dict)
+    last: dict = dataclasses.field(default_factory=dict)
+    wall_before: float = 0.0
+    error: NonFiniteError | None = None
+
+
+def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time_budget, progress,
+                    logger) -> LearnerRun:
+    """The IRL algorithms' members in one sweep program: evaluation periods, checkpoints, metrics.
+    A period whose metrics or parameters are not finite ends it (`error`), the periods before kept."""
     seeds = base.seeds
     distributions = {a: (runs[a].resets, float(runs[a].cfg.alpha) if runs[a].resets is not None else 0.0)
                      for a in learners}
@@ -277,12 +298,17 @@ def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time
              f"{n_evals * per_period:,}", n_evals, f" ({done} done)" if done else "")
     bar = tqdm(total=n_evals * per_period, initial=done * per_period, unit="step", unit_scale=True,
                disable=not progress, dynamic_ncols=True, desc=f"{'+'.join(learners)} {base.env}")
-    stopped_by = "steps"
+    stopped_by, error = "steps", None
+    member_names = [f"{name} seed {i}" for name, i in members.labels]
     for i in range(done, n_evals):
         t0 = time.time()
         states, metrics = chunk(states)
         policies = sweep.policy(states)
-        check_finite(metrics, (policies, states.irl.disc.params), i * per_eval, ckpt_dir)
+        try:
+            check_finite(metrics, (policies, states.irl.disc.params), i * per_eval, ckpt_dir, member_names)
+        except NonFiniteError as err:
+            stopped_by, error = "non_finite", err
+            break
         eval_keys = jnp.concatenate([jax.random.split(jax.random.fold_in(k_eval, i), seeds)] * len(learners))
         ev = jax.device_get(evaluator(policies, eval_keys))
         elapsed = time.time() - t0
@@ -313,8 +339,8 @@ def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time
         logs[a].close()
     curves = {a: (np.asarray(s), np.asarray(r, np.float64).reshape(len(s), -1), np.asarray(w))
               for a, (s, r, w) in curves.items() if s}
-    return (stopped_by, n_evals * per_period, (int(curves[learners[0]][0][-1]) if curves else 0), curves, last,
-            wall_before)
+    return LearnerRun(stopped_by, n_evals * per_period, (int(curves[learners[0]][0][-1]) if curves else 0), curves,
+                      last, wall_before, error)
 
 
 def to_fraction_of_pi_star(steps, returns, walls, references: dict, fraction: float = 0.9) -> dict | None:
@@ -351,5 +377,7 @@ def summary_table(summary: dict) -> str:
         lines.append(f"| {algo} | not applicable | {why.split(':')[0]} | | | |")
     shown = ", ".join(f"{k} {v:.{stat_dec}f}" for k, v in refs.items() if v is not None)
     cards = ", ".join(sorted(set(summary.get("devices", [])))) or "unknown"
+    stopped = [f"Stopped early: {summary['error']}"] if summary.get("error") else []
     return "\n".join(lines + ["", f"References (ground-truth return on the learner env): {shown}.",
-                               f"Wall-clock {summary['wall_clock_s'] / 60:.1f} min on {cards} (every call of the run).", ""])
+                               f"Wall-clock {summary['wall_clock_s'] / 60:.1f} min on {cards} (every call of the run).",
+                               *stopped, ""])

@@ -118,8 +118,9 @@ def check_references(references: dict, cfg: Config) -> None:
 _MAY_BE_NAN = ("train/episode_return", "train/episode_length")
 
 
-def check_finite(metrics: dict, params, first_iteration: int, ckpt_dir: Path) -> None:
-    """Stops the run, naming the quantity and the outer iteration, instead of training on NaNs."""
+def check_finite(metrics: dict, params, first_iteration: int, ckpt_dir: Path, members: list | None = None) -> None:
+    """Stops the run, naming the quantity and the outer iteration (and, given `members`, the names of
+    the metrics' columns, the first learner it hit), instead of training on NaNs."""
     bad = None
     # SAC's update metrics are NaN placeholders until its first gradient step (learning_starts
     # can outlast the first outer iterations: the paper's 10,000 env steps = one disc_every).
@@ -133,19 +134,22 @@ def check_finite(metrics: dict, params, first_iteration: int, ckpt_dir: Path) ->
             finite = finite | (np.asarray(grad_steps) == 0).reshape(finite.shape)
         if np.all(finite):
             continue
-        # v: [iterations, seeds]; the first iteration where any seed went non-finite.
-        it = int(np.argmax(~np.all(finite.reshape(v.shape[0], -1), axis=1)))
+        # v: [iterations, seeds]; the first iteration where any seed went non-finite, and that seed.
+        by_column = finite.reshape(v.shape[0], -1)
+        it = int(np.argmax(~np.all(by_column, axis=1)))
         if bad is None or it < bad[1]:
-            bad = (k, it)
+            bad = (k, it, int(np.argmax(~by_column[it])))
     if bad is None:
         leaves = jax.tree_util.tree_leaves_with_path(params)
         for path, x in leaves:
             if not np.all(np.isfinite(np.asarray(x))):
-                bad = ("parameter " + jax.tree_util.keystr(path), None)
+                bad = ("parameter " + jax.tree_util.keystr(path), None, None)
                 break
     if bad is None:
         return
-    name, it = bad
+    name, it, column = bad
+    if column is not None and members is not None:
+        name += f" of {members[column]}"
     where = f"at outer iteration {first_iteration + it + 1}" if it is not None else \
         f"in outer iterations {first_iteration + 1}-{first_iteration + len(next(iter(metrics.values())))}"
     last = checkpoint.latest(ckpt_dir) if ckpt_dir.exists() else None

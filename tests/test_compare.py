@@ -160,6 +160,33 @@ def test_comparison_run_matches_runs_alone_and_writes_one_table(tmp_path, monkey
 
 
 @pytest.mark.slow
+def test_a_comparison_that_diverges_keeps_the_periods_before_and_names_the_learner(tmp_path, monkeypatch, capsys):
+    """A NaN in one member's metrics in the second period (injected) ends the run with exit status 2
+    and an error naming the quantity and the member; the first period's rows, curves and table stay
+    (summary.json: stopped_by "non_finite", the error). The programs are the comparison test's."""
+    monkeypatch.setattr(run_lib, "prefer_eigen_dots", lambda: None)
+    real = compare.check_finite
+
+    def nan_in_second_period(metrics, params, first_iteration, ckpt_dir, members):
+        if first_iteration > 0:
+            metrics = {**metrics, "disc/learner_f": np.asarray(metrics["disc/learner_f"]).copy()}
+            metrics["disc/learner_f"][0, 3] = np.nan  # member 3: the variant's seed 1
+        return real(metrics, params, first_iteration, ckpt_dir, members)
+
+    monkeypatch.setattr(compare, "check_finite", nan_in_second_period)
+    variant = "guitar@alpha=0.25"
+    assert run_lib.main(CLI + ["--algo", f"mm,{variant}", "--out", str(tmp_path)]) == 2
+    assert f"disc/learner_f of {variant} seed 1 became non-finite" in capsys.readouterr().err
+    run_dir = next(tmp_path.iterdir())
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["stopped_by"] == "non_finite" and not summary["finished"] and summary["env_steps"] == 20_480
+    assert f"{variant} seed 1" in summary["error"] and set(summary["algorithms"]) == {"mm", variant}
+    assert "Stopped early: disc/learner_f" in (run_dir / "summary.md").read_text()
+    assert (run_dir / "curves.png").is_file()
+    assert len((run_dir / variant / "metrics.jsonl").read_text().splitlines()) == 1
+
+
+@pytest.mark.slow
 def test_a_figure_stops_on_its_budget_and_the_same_command_finishes_it(tmp_path, monkeypatch):
     """A figure on pointmass: the first call's budget (spent before it starts) still runs one
     evaluation period, as run.py's, then stops with a checkpoint; the same call again resumes and
