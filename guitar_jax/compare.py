@@ -184,7 +184,6 @@ def train(cfgs: dict[str, Config], run_dir: Path, *, time_budget: float | None =
     runs, skipped = _experiments(cfgs)
     learners = [a for a in runs if a not in BC_ALGOS]
     base = cfgs[learners[0]] if learners else next(iter(cfgs.values()))
-    seeds = base.seeds
     _, k_ref, k_init, k_eval = jax.random.split(jax.random.key(base.seed), 4)
     first = runs[learners[0]] if learners else next(iter(runs.values()))
     record = json.loads((run_dir / "comparison.json").read_text())
@@ -207,17 +206,8 @@ def train(cfgs: dict[str, Config], run_dir: Path, *, time_budget: float | None =
         curves = trained.curves
         finals.update({a: {**_stats(trained.last[a]), "to_90pct_pi_star": to_fraction_of_pi_star(*curves[a], references)}
                        for a in learners if trained.last.get(a) is not None})
-    comparison_curves(run_dir, curves, {a: finals[a] for a in finals if a in BC_ALGOS}, references,
-                      f"{', '.join(runs)} on {base.env} ({base.preset} preset, {seeds} seeds)")
-    summary = {"env": base.env, "preset": base.preset, "solver": base.solver, "seeds": seeds,
-               "finished": trained.stopped_by == "steps", "stopped_by": trained.stopped_by, "env_steps": trained.env_steps,
-               "planned_env_steps": trained.planned, "algorithms": finals, "not_applicable": skipped,
-               "references": references, "wall_clock_s": trained.wall_before + time.time() - t_start,
-               "devices": [d.device_kind for d in jax.devices()]}
-    if trained.error is not None:
-        summary["error"] = str(trained.error)
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
-    (run_dir / "summary.md").write_text(summary_table(summary))
+    summary = _write_summary(run_dir, base, list(runs), trained, finals, skipped, references,
+                             trained.wall_before + time.time() - t_start, [d.device_kind for d in jax.devices()])
     if trained.error is not None:  # the periods before it are in the table and curves; the run still fails
         raise trained.error
     return summary
@@ -239,6 +229,72 @@ def bc_returns(cfg: Config, exp, folder: Path, key, logger: str = "jsonl") -> li
         return run_bc(cfg, exp, bc_log, key)["eval/returns"]
     finally:
         bc_log.close()
+
+
+def _write_summary(run_dir: Path, base: Config, algos: list, trained: "LearnerRun", finals: dict, skipped: dict,
+                   references: dict, wall_clock_s: float, devices: list) -> dict:
+    """curves.png, summary.json and summary.md of a comparison folder; returns the summary."""
+    comparison_curves(run_dir, trained.curves, {a: finals[a] for a in finals if a in BC_ALGOS}, references,
+                      f"{', '.join(algos)} on {base.env} ({base.preset} preset, {base.seeds} seeds)")
+    summary = {"env": base.env, "preset": base.preset, "solver": base.solver, "seeds": base.seeds,
+               "finished": trained.stopped_by == "steps", "stopped_by": trained.stopped_by, "env_steps": trained.env_steps,
+               "planned_env_steps": trained.planned, "algorithms": finals, "not_applicable": skipped,
+               "references": references, "wall_clock_s": wall_clock_s, "devices": devices}
+    if trained.error is not None:
+        summary["error"] = str(trained.error)
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    (run_dir / "summary.md").write_text(summary_table(summary))
+    return summary
+
+
+def summarise_folder(run_dir: Path, stopped_by: str, error: str | None = None, devices: list | None = None) -> dict:
+    """curves.png, summary.json and summary.md from a comparison folder's files alone (comparison.json,
+    references.json, ALGO/metrics.jsonl), for a run that ended before writing them: a process
+    killed, or one that stopped on a NaN before its summary was written on the way out. stopped_by
+    and error say why, devices which cards ran it. Returns the summary."""
+    run_dir = Path(run_dir)
+    saved = json.loads((run_dir / "comparison.json").read_text())
+    cfgs, skipped = load_comparison(run_dir), saved.get("not_applicable", {})
+    algos = [a for a in saved["algos"] if a not in skipped]
+    learners = [a for a in algos if a not in BC_ALGOS]
+    base = cfgs[learners[0]] if learners else cfgs[algos[0]]
+    finals = {}
+    for a in (a for a in algos if a in BC_ALGOS and (run_dir / a / "metrics.jsonl").is_file()):
+        finals[a] = _stats(json.loads((run_dir / a / "metrics.jsonl").read_text().splitlines()[-1])["eval/returns"])
+    references = json.loads((run_dir / "references.json").read_text())
+    curves, last, wall = _logged_periods(run_dir, learners, None)
+    curves = _as_arrays(curves)
+    per_iteration, iterations = irl.loop.iteration_size(base)
+    _, n_evals, per_period = _schedule(base, per_iteration, iterations)
+    trained = LearnerRun(stopped_by, n_evals * per_period, int(curves[learners[0]][0][-1]) if curves else 0,
+                         curves, last, wall, error)
+    finals.update({a: {**_stats(last[a]), "to_90pct_pi_star": to_fraction_of_pi_star(*curves[a], references)}
+                   for a in learners if last.get(a) is not None})
+    return _write_summary(run_dir, base, algos, trained, finals, skipped, references, wall, devices or [])
+
+
+def _schedule(cfg: Config, per_iteration: int, iterations: int) -> tuple[int, int, int]:
+    """(outer iterations per evaluation period, periods, env steps per period per learner)."""
+    per_eval = max(1, min(round(cfg.eval_every / per_iteration), iterations))
+    return per_eval, max(1, math.ceil(iterations / per_eval)), per_eval * per_iteration
+
+
+def _logged_periods(run_dir: Path, learners: list, periods: int | None) -> tuple[dict, dict, float]:
+    """The first `periods` (all: None) rows of each learner's metrics.jsonl: curves {algo: ([steps],
+    [returns], [wall])}, last returns {algo: returns} and the wall-clock of the last row."""
+    last, curves, wall = {}, {a: ([], [], []) for a in learners}, 0.0
+    for a in learners:
+        for row in map(json.loads, (run_dir / a / "metrics.jsonl").read_text().splitlines()[:periods]):
+            for column, name in zip(curves[a], ("train/env_steps", "eval/returns", "time/wall_s")):
+                column.append(row[name])
+            last[a] = row["eval/returns"]
+            wall = row["time/wall_s"]
+    return curves, last, wall
+
+
+def _as_arrays(curves: dict) -> dict:
+    return {a: (np.asarray(s), np.asarray(r, np.float64).reshape(len(s), -1), np.asarray(w))
+            for a, (s, r, w) in curves.items() if s}
 
 
 @dataclasses.dataclass
@@ -265,9 +321,7 @@ def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time
     members = sweep_lib.grid(distributions, jax.random.split(k_init, seeds))
     first = runs[learners[0]]
     sweep = irl.make_sweep(base, first.env, first.expert, members.resets, members.alphas)
-    per_eval = max(1, min(round(base.eval_every / sweep.env_steps_per_iteration), sweep.iterations))
-    n_evals = max(1, math.ceil(sweep.iterations / per_eval))
-    per_period = per_eval * sweep.env_steps_per_iteration
+    per_eval, n_evals, per_period = _schedule(base, sweep.env_steps_per_iteration, sweep.iterations)
     devices = jax.devices() if sweep.members % len(jax.devices()) == 0 else jax.devices()[:1]
     states = sweep_lib.init_sharded(sweep, members.keys, devices)
     chunk = jax.jit(lambda s: jax.lax.scan(lambda c, _: sweep.step(c), s, None, length=per_eval))
@@ -288,11 +342,8 @@ def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time
         for a in learners:
             kept = (run_dir / a / "metrics.jsonl").read_text().splitlines()[:done]
             (run_dir / a / "metrics.jsonl").write_text("".join(line + "\n" for line in kept))
-            for row in map(json.loads, kept):
-                for column, name in zip(curves[a], ("train/env_steps", "eval/returns", "time/wall_s")):
-                    column.append(row[name])
-                last[a] = row["eval/returns"]
-                wall_before = row["time/wall_s"]  # a resumed run's wall-clock goes on from its earlier calls'
+        # a resumed run's wall-clock goes on from its earlier calls'
+        curves, last, wall_before = _logged_periods(run_dir, learners, done)
     log.info("training %d learners (%s x %d seeds) in one program on %d device(s): %s env steps each in %d "
              "evaluation periods%s", sweep.members, ", ".join(learners), seeds, len(devices),
              f"{n_evals * per_period:,}", n_evals, f" ({done} done)" if done else "")
@@ -337,8 +388,7 @@ def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time
     bar.close()
     for a in learners:
         logs[a].close()
-    curves = {a: (np.asarray(s), np.asarray(r, np.float64).reshape(len(s), -1), np.asarray(w))
-              for a, (s, r, w) in curves.items() if s}
+    curves = _as_arrays(curves)
     return LearnerRun(stopped_by, n_evals * per_period, (int(curves[learners[0]][0][-1]) if curves else 0), curves,
                       last, wall_before, error)
 

@@ -184,6 +184,12 @@ def test_a_comparison_that_diverges_keeps_the_periods_before_and_names_the_learn
     assert "Stopped early: disc/learner_f" in (run_dir / "summary.md").read_text()
     assert (run_dir / "curves.png").is_file()
     assert len((run_dir / variant / "metrics.jsonl").read_text().splitlines()) == 1
+    # The same summary from the folder's files alone (a run killed before writing it).
+    for name in ("summary.json", "summary.md", "curves.png"):
+        (run_dir / name).unlink()
+    again = compare.summarise_folder(run_dir, "non_finite", summary["error"], summary["devices"])
+    assert (run_dir / "curves.png").is_file() and (run_dir / "summary.md").is_file()
+    assert {k: v for k, v in again.items() if k != "wall_clock_s"} == {k: v for k, v in summary.items() if k != "wall_clock_s"}
 
 
 @pytest.mark.slow

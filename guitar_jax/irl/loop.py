@@ -97,6 +97,12 @@ def solver_calls_per_disc_update(cfg) -> int:
     return max(1, cfg.disc_every // solver_steps_per_call(cfg, cfg.num_envs))
 
 
+def iteration_size(cfg) -> tuple[int, int]:
+    """(env steps per learner per outer iteration, outer iterations of the run)."""
+    per_iteration = solver_calls_per_disc_update(cfg) * solver_steps_per_call(cfg, cfg.num_envs)
+    return per_iteration, max(1, cfg.total_env_steps // per_iteration)
+
+
 def rollout_learner_envs(cfg, calls: int, horizon: int) -> int:
     """L, the start-only envs of the PPO batch that give learner_trajectories * horizon samples
     per outer iteration of `calls` PPO calls. At most num_envs / 32 of them, so that the solver's
@@ -139,7 +145,6 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None, alpha=None) -> IRL
         raise ValueError(f"expert data has obs/action sizes {expert.obs.shape[1]}/{expert.action.shape[1]}, "
                          f"env '{env.name}' has {env.observation_size}/{env.action_size}")
     alpha = (cfg.alpha if alpha is None else alpha) if resets is not None else 0.0
-    per_call = solver_steps_per_call(cfg, cfg.num_envs)
     calls = solver_calls_per_disc_update(cfg)
     horizon = env.episode_length
     learner_envs = rollout_learner_envs(cfg, calls, horizon) if cfg.learner_source == "rollout" else 0
@@ -150,8 +155,7 @@ def make(cfg, env, expert, resets: ResetBuffer | None = None, alpha=None) -> IRL
         resets = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), jax.eval_shape(rollin.draw, jax.random.key(0))[0])
     venv = TrainEnv(env, cfg.num_envs, resets=resets, alpha=alpha, learner_envs=learner_envs, terminations=terminations,
                     auto_reset=auto_reset)
-    per_iteration = calls * per_call
-    iterations = max(1, cfg.total_env_steps // per_iteration)
+    per_iteration, iterations = iteration_size(cfg)
     dcfg = cfg.disc
     shifted = cfg.reward_shift == "learner_max"
     reward_fn = functools.partial(disc_lib.shifted_reward if shifted else disc_lib.reward, dcfg)
