@@ -104,8 +104,8 @@ class MjxEnv(Env):
         A step whose physics blows up (a NaN, or a coordinate past native MuJoCo's 1e10) is undone
         and ends the episode with reward 0, as Playground's envs end one on a NaN. Native MuJoCo
         resets such a simulation itself; MJX does not, and one NaN state would reach the replay
-        buffer, the observation normaliser and the discriminator of that learner (it stopped a
-        15-learner maze run on an H100 at 87% of its env steps, 2026-12-25).
+        buffer, the observation normaliser and the discriminator of that learner (a NaN learner
+        state stopped a 15-learner maze run on an H100 at 87% of its env steps, 2026-12-25).
         """
         action = jnp.clip(action, -1.0, 1.0)
         ctrl = self._ctrl_lo + (action + 1.0) * 0.5 * (self._ctrl_hi - self._ctrl_lo)
