@@ -196,16 +196,14 @@ def train(cfgs: dict[str, Config], run_dir: Path, *, time_budget: float | None =
         check_references(references, base)
         ref_path.write_text(json.dumps(references, indent=2))
 
-    finals, curves = {}, {}
+    finals = {}
     for algo in (a for a in runs if a in BC_ALGOS):
         finals[algo] = _stats(bc_returns(cfgs[algo], runs[algo], run_dir / algo, k_init, logger))
 
     trained = LearnerRun()
     if learners:
         trained = _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time_budget, progress, logger)
-        curves = trained.curves
-        finals.update({a: {**_stats(trained.last[a]), "to_90pct_pi_star": to_fraction_of_pi_star(*curves[a], references)}
-                       for a in learners if trained.last.get(a) is not None})
+        finals.update(_learner_finals(trained, references))
     summary = _write_summary(run_dir, base, list(runs), trained, finals, skipped, references,
                              trained.wall_before + time.time() - t_start, [d.device_kind for d in jax.devices()])
     if trained.error is not None:  # the periods before it are in the table and curves; the run still fails
@@ -218,10 +216,10 @@ def bc_returns(cfg: Config, exp, folder: Path, key, logger: str = "jsonl") -> li
     run wrote them, else trained and evaluated now (`run_bc`, which writes its one row at the end,
     so a row there is a finished baseline: a resume need not spend minutes retraining it)."""
     path = folder / "metrics.jsonl"
-    rows = [line for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []
-    if rows:
+    kept = _logged_bc_returns(folder)
+    if kept is not None:
         log.info("%s: kept from an earlier call (%s)", cfg.algo, path)
-        return json.loads(rows[-1])["eval/returns"]
+        return kept
     folder.mkdir(exist_ok=True)
     path.unlink(missing_ok=True)  # an empty file: RunLog appends
     bc_log = RunLog(folder, logger)
@@ -229,6 +227,19 @@ def bc_returns(cfg: Config, exp, folder: Path, key, logger: str = "jsonl") -> li
         return run_bc(cfg, exp, bc_log, key)["eval/returns"]
     finally:
         bc_log.close()
+
+
+def _logged_bc_returns(folder: Path) -> list[float] | None:
+    """A BC baseline's per-seed returns from its finished folder (run_bc's one row), else None."""
+    path = folder / "metrics.jsonl"
+    rows = [line for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []
+    return json.loads(rows[-1])["eval/returns"] if rows else None
+
+
+def _learner_finals(trained: "LearnerRun", references: dict) -> dict:
+    """{algo: final-return stats and env steps to 90% of pi*} of the IRL algorithms that evaluated."""
+    return {a: {**_stats(last), "to_90pct_pi_star": to_fraction_of_pi_star(*trained.curves[a], references)}
+            for a, last in trained.last.items() if last is not None}
 
 
 def _write_summary(run_dir: Path, base: Config, algos: list, trained: "LearnerRun", finals: dict, skipped: dict,
@@ -258,9 +269,7 @@ def summarise_folder(run_dir: Path, stopped_by: str, error: str | None = None, d
     algos = [a for a in saved["algos"] if a not in skipped]
     learners = [a for a in algos if a not in BC_ALGOS]
     base = cfgs[learners[0]] if learners else cfgs[algos[0]]
-    finals = {}
-    for a in (a for a in algos if a in BC_ALGOS and (run_dir / a / "metrics.jsonl").is_file()):
-        finals[a] = _stats(json.loads((run_dir / a / "metrics.jsonl").read_text().splitlines()[-1])["eval/returns"])
+    finals = {a: _stats(r) for a in algos if a in BC_ALGOS and (r := _logged_bc_returns(run_dir / a)) is not None}
     references = json.loads((run_dir / "references.json").read_text())
     curves, last, wall = _logged_periods(run_dir, learners, None)
     curves = _as_arrays(curves)
@@ -268,8 +277,7 @@ def summarise_folder(run_dir: Path, stopped_by: str, error: str | None = None, d
     _, n_evals, per_period = _schedule(base, per_iteration, iterations)
     trained = LearnerRun(stopped_by, n_evals * per_period, int(curves[learners[0]][0][-1]) if curves else 0,
                          curves, last, wall, error)
-    finals.update({a: {**_stats(last[a]), "to_90pct_pi_star": to_fraction_of_pi_star(*curves[a], references)}
-                   for a in learners if last.get(a) is not None})
+    finals.update(_learner_finals(trained, references))
     return _write_summary(run_dir, base, algos, trained, finals, skipped, references, wall, devices or [])
 
 
