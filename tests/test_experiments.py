@@ -3,7 +3,7 @@ run of a figure is in test_compare.py, beside the comparison run whose compiled 
 
 import pytest
 
-from guitar_jax import experiments
+from guitar_jax import compare, experiments
 from guitar_jax.config import ConfigError
 
 # The issue's figures: setting lists, algorithms, preset and seeds (the paper's protocol).
@@ -17,6 +17,7 @@ EXPECTED = {
 # Ablations beside them: their settings, members, preset and seeds.
 ABLATIONS = {
     "dynamics_alpha": (("humanoid_long_thigh",), ("guitar", "guitar@alpha=0.25", "guitar@alpha=0.1", "mm"), "paper", 5),
+    "block_terminations": (("antmaze_block",), ("guitar", "filter", "mm"), "paper", 10),
 }
 
 
@@ -36,16 +37,25 @@ def test_every_figure_resolves_to_one_program_per_setting():
 
 
 def test_an_ablation_is_one_program_of_variants():
-    """dynamics_alpha: GUITAR at three alphas beside MM in one program, its departures labelled."""
+    """dynamics_alpha: GUITAR at three alphas beside MM in one program; block_terminations: the block
+    maze's three IRL algorithms with fixed-horizon learner episodes, its resets the figure's. Each
+    labels its departure."""
     for name, (settings, algos, preset, seeds) in ABLATIONS.items():
         figure = experiments.load(name)
         assert (figure.settings, figure.algos, figure.preset, figure.seeds) == (settings, algos, preset, seeds)
         assert figure.departure
         for setting in settings:
             cfgs = experiments.configs(figure, setting)
-            assert [cfgs[a].alpha for a in algos[:3]] == [0.5, 0.25, 0.1] and cfgs["mm"].reset == "start"
-            assert all(c.num_envs == 16 and c.sac.train_freq == 4 and c.reward_shift == "learner_max"
-                       for c in cfgs.values())
+            compare.check_sweepable(cfgs)
+            assert cfgs["mm"].reset == "start"
+            if name == "dynamics_alpha":
+                assert [cfgs[a].alpha for a in algos[:3]] == [0.5, 0.25, 0.1]
+                assert all(c.num_envs == 16 and c.sac.train_freq == 4 and c.reward_shift == "learner_max"
+                           for c in cfgs.values())
+            else:
+                figure_cfgs = experiments.configs(experiments.load("block"), setting)
+                assert all(not c.learner_terminations for c in cfgs.values())
+                assert [cfgs[a].reset for a in algos] == [figure_cfgs[a].reset for a in algos]
 
 
 def test_unknown_figures_and_keys_are_named(tmp_path, monkeypatch, capsys):
