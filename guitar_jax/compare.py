@@ -253,6 +253,9 @@ def _write_summary(run_dir: Path, base: Config, algos: list, trained: "LearnerRu
                "references": references, "wall_clock_s": wall_clock_s, "devices": devices}
     if trained.error is not None:
         summary["error"] = str(trained.error)
+    resets = _physics_resets(run_dir, list(trained.curves), base.seeds)
+    if resets:
+        summary["physics_resets"] = resets
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     (run_dir / "summary.md").write_text(summary_table(summary))
     return summary
@@ -279,6 +282,21 @@ def summarise_folder(run_dir: Path, stopped_by: str, error: str | None = None, d
                          curves, last, wall, error)
     finals.update(_learner_finals(trained, references))
     return _write_summary(run_dir, base, algos, trained, finals, skipped, references, wall, devices or [])
+
+
+def _physics_resets(run_dir: Path, learners: list, seeds: int) -> dict:
+    """{algo: solver env steps that MjxEnv.step's guard undid, over all seeds}, from the fraction each
+    metrics.jsonl row logs (train/physics_reset_fraction, a mean over its period and seeds); {} for
+    a folder whose rows predate it."""
+    out = {}
+    for a in learners:
+        rows = [json.loads(line) for line in (run_dir / a / "metrics.jsonl").read_text().splitlines()]
+        if not rows or "train/physics_reset_fraction" not in rows[0]:
+            continue
+        steps = [0] + [row["train/env_steps"] for row in rows]
+        out[a] = round(sum(row["train/physics_reset_fraction"] * (b - e) * seeds
+                           for row, e, b in zip(rows, steps, steps[1:])))
+    return out
 
 
 def _schedule(cfg: Config, per_iteration: int, iterations: int) -> tuple[int, int, int]:
@@ -436,6 +454,9 @@ def summary_table(summary: dict) -> str:
     shown = ", ".join(f"{k} {v:.{stat_dec}f}" for k, v in refs.items() if v is not None)
     cards = ", ".join(sorted(set(summary.get("devices", [])))) or "unknown"
     stopped = [f"Stopped early: {summary['error']}"] if summary.get("error") else []
+    if "physics_resets" in summary:
+        counts = ", ".join(f"{a} {n:,}" for a, n in summary["physics_resets"].items())
+        stopped.insert(0, f"Physics guard (a blown-up step undone, its episode ended): {counts} env steps.")
     return "\n".join(lines + ["", f"References (ground-truth return on the learner env): {shown}.",
                                f"Wall-clock {summary['wall_clock_s'] / 60:.1f} min on {cards} (every call of the run).",
                                *stopped, ""])

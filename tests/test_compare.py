@@ -99,6 +99,23 @@ def test_summary_table_keeps_the_decimals_of_a_small_scale():
     assert "random 0.09, expert 2.93, pi* 2.50" in table
 
 
+def test_physics_resets_are_counted_from_the_logged_fractions(tmp_path):
+    """Each row's fraction is a mean over its period's env steps and seeds: 0.01 of 100 steps x 2
+    seeds, then 0.005 of the next 300, is 2 + 3 = 5 steps undone; a folder of older rows has none."""
+    for algo, rows in {"mm": [(100, 0.01), (400, 0.005)], "guitar": [(100, 0.0), (400, 0.0)]}.items():
+        (tmp_path / algo).mkdir()
+        (tmp_path / algo / "metrics.jsonl").write_text("".join(
+            json.dumps({"train/env_steps": s, "train/physics_reset_fraction": f}) + "\n" for s, f in rows))
+    (tmp_path / "filter").mkdir()
+    (tmp_path / "filter" / "metrics.jsonl").write_text(json.dumps({"train/env_steps": 100}) + "\n")
+    assert compare._physics_resets(tmp_path, ["mm", "guitar", "filter"], seeds=2) == {"mm": 5, "guitar": 0}
+    table = compare.summary_table({
+        "env": "pointmass", "preset": "cpu", "seeds": 2, "env_steps": 400, "finished": True, "devices": ["cpu"],
+        "wall_clock_s": 60.0, "not_applicable": {}, "references": {"random": 0.0}, "algorithms": {},
+        "physics_resets": {"mm": 5, "guitar": 0}})
+    assert "Physics guard (a blown-up step undone, its episode ended): mm 5, guitar 0 env steps." in table
+
+
 def test_a_resumed_comparison_keeps_its_bc_baselines(tmp_path, monkeypatch, caplog):
     """A BC baseline's folder holding run_bc's row (an earlier call of the run) is kept, not
     retrained; an absent or empty metrics.jsonl is trained, through run_bc, into that folder."""
@@ -145,6 +162,7 @@ def test_comparison_run_matches_runs_alone_and_writes_one_table(tmp_path, monkey
         assert (run_dir / name).is_file(), name
     summary = json.loads((run_dir / "summary.json").read_text())
     assert set(summary["algorithms"]) == {"mm", variant, "bc"} and summary["finished"]
+    assert summary["physics_resets"] == {"mm": 0, variant: 0}  # pointmass never blows up
     table = (run_dir / "summary.md").read_text()
     assert all(f"| {a} |" in table for a in ("mm", variant, "bc"))
     rows = [json.loads(line) for line in (run_dir / variant / "metrics.jsonl").read_text().splitlines()]

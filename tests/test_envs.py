@@ -245,6 +245,7 @@ def test_a_step_whose_physics_blows_up_is_undone_and_ends_the_episode():
     s0 = step(reset(jax.random.key(0)), jnp.full(env.action_size, 0.3, jnp.float32))
     bad = step(s0, jnp.full(env.action_size, jnp.nan, jnp.float32))
     assert float(bad.done) == 1.0 and float(bad.reward) == 0.0 and int(bad.info["t"]) == 2
+    assert float(bad.metrics["physics_reset"]) == 1.0 and float(s0.metrics["physics_reset"]) == 0.0
     np.testing.assert_array_equal(np.asarray(bad.obs), np.asarray(s0.obs))
     np.testing.assert_array_equal(np.asarray(bad.pipeline_state.qvel), np.asarray(s0.pipeline_state.qvel))
     good = step(s0, jnp.full(env.action_size, -0.5, jnp.float32))

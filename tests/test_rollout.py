@@ -1,9 +1,15 @@
-"""envs.rollout: the one act -> step -> record scan, on a counter whose every step is known by hand."""
+"""envs.rollout: the one act -> step -> record scan, on a counter whose every step is known by hand,
+and the per-step episode records the solvers turn into metrics."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
-from guitar_jax.envs.rollout import rollout
+import guitar_jax as gj
+from guitar_jax.agents.sac import episode_metrics
+from guitar_jax.envs.rollout import episode_info, rollout
+from guitar_jax.envs.wrapper import TrainEnv
 
 
 def test_rollout_acts_steps_records_and_carries_by_hand():
@@ -25,3 +31,16 @@ def test_rollout_without_inputs_runs_length_steps():
                         state=jnp.float32(1.0), xs=None, length=4)
     np.testing.assert_array_equal(np.asarray(rec), [1.0, 2.0, 4.0, 8.0])
     assert float(last) == 16.0
+
+
+@pytest.mark.parametrize("auto_reset", ["chunks", "pool"])
+def test_a_step_the_physics_guard_undid_reaches_the_solvers_metrics(auto_reset):
+    """MjxEnv.step undoes a blown-up step and ends its episode; the flag survives TrainEnv's
+    auto-reset, so a solver can report the fraction of its env steps undone (1 of 4 here)."""
+    env = TrainEnv(gj.make_env("pointmass"), num_envs=4, auto_reset=auto_reset)
+    state = jax.jit(env.reset)(jax.random.key(0))
+    action = jnp.zeros((4, env.action_size)).at[0].set(jnp.nan)
+    done, _, _, resets = episode_info(jax.jit(env.step)(state, action))
+    np.testing.assert_array_equal(np.asarray(resets), [1.0, 0.0, 0.0, 0.0])
+    assert float(done[0]) == 1.0
+    assert float(episode_metrics(done, jnp.zeros(4), jnp.ones(4), resets)["train/physics_reset_fraction"]) == 0.25

@@ -181,8 +181,8 @@ def make(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, reward_params: 
         def unroll(env_state, k):
             return rollout(env.step, act, record, env_state, jax.random.split(k, cfg.unroll_length))
 
-        env_state, (data, (dones, rets, lens)) = jax.lax.scan(unroll, env_state, jax.random.split(key, cfg.num_unrolls))
-        return env_state, data, episode_metrics(dones, rets, lens)
+        env_state, (data, (dones, rets, lens, resets)) = jax.lax.scan(unroll, env_state, jax.random.split(key, cfg.num_unrolls))
+        return env_state, data, episode_metrics(dones, rets, lens, resets)
 
     def minibatch_gae(value_params, normalizer, mb):
         """(V(s) with gradients, dict of flat [M * T] rows with advantage and target)

@@ -257,8 +257,9 @@ def make_learning(
     return Learning(init=init, update=update, network=network, critic=critic)
 
 
-def episode_metrics(dones: jax.Array, returns: jax.Array, lengths: jax.Array) -> dict:
-    """Means over the episodes that ended in a rollout: dones, returns, lengths [...] -> scalars.
+def episode_metrics(dones: jax.Array, returns: jax.Array, lengths: jax.Array, physics_resets: jax.Array) -> dict:
+    """Means over the episodes that ended in a rollout: dones, returns, lengths [...] -> scalars,
+    and the fraction of its env steps that the physics guard undid (physics_resets [...] in {0, 1}).
 
     NaN when no episode ended (so averaging over steps in a host loop should use nanmean).
     """
@@ -269,6 +270,8 @@ def episode_metrics(dones: jax.Array, returns: jax.Array, lengths: jax.Array) ->
         "train/episodes": n,
         "train/episode_return": nan_if_none(jnp.sum(dones * returns) / safe),
         "train/episode_length": nan_if_none(jnp.sum(dones * lengths) / safe),
+        # a blown-up step is undone and ends its episode (MjxEnv.step): how often, so a run can tell
+        "train/physics_reset_fraction": jnp.mean(physics_resets),
     }
 
 
@@ -332,10 +335,10 @@ def make(cfg: SACConfig, env, reward_fn: RewardFn | None = None, reward_params: 
 
         # refresh: the pool's pending resets are redrawn here, once per step, not per env step.
         env_state = env.refresh(state.env_state)
-        env_state, (trs, (dones, rets, lens)) = rollout(env.step, act, record_transition(env), env_state,
+        env_state, (trs, (dones, rets, lens, resets)) = rollout(env.step, act, record_transition(env), env_state,
                                                         jax.random.split(key, cfg.train_freq))
         flat = jax.tree_util.tree_map(lambda x: x.reshape((per_step,) + x.shape[2:]), trs)
-        return env_state, flat, episode_metrics(dones, rets, lens)
+        return env_state, flat, episode_metrics(dones, rets, lens, resets)
 
     def step(state: SACState) -> tuple[SACState, dict]:
         key, k_collect, k_learn = jax.random.split(state.key, 3)

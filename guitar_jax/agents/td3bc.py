@@ -49,7 +49,6 @@ actor steps without the critics' (`train_critics=False`): nothing it returns rea
 
 import dataclasses
 import functools
-import math
 from typing import Any, Callable, NamedTuple
 
 import chex
@@ -373,10 +372,10 @@ def make(cfg: TD3BCConfig, env, reward_fn: RewardFn | None = None, reward_params
             return jnp.where(explore, a_rand, a_pi), None
 
         env_state = env.refresh(state.env_state)  # the pool's pending resets, once per step (see sac)
-        env_state, (trs, (dones, rets, lens)) = rollout(env.step, act, record_transition(env), env_state,
+        env_state, (trs, (dones, rets, lens, resets)) = rollout(env.step, act, record_transition(env), env_state,
                                                         jax.random.split(key, cfg.train_freq))
         flat = jax.tree_util.tree_map(lambda x: x.reshape((per_step,) + x.shape[2:]), trs)
-        return env_state, flat, episode_metrics(dones, rets, lens)
+        return env_state, flat, episode_metrics(dones, rets, lens, resets)
 
     def step(state: TD3BCState) -> tuple[TD3BCState, dict]:
         key, k_collect, k_learn = jax.random.split(state.key, 3)

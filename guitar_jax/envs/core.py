@@ -94,7 +94,7 @@ class MjxEnv(Env):
             obs=self.task.observation(data, goal),
             reward=jnp.zeros((), F32),
             done=jnp.zeros((), F32),
-            metrics=self.task.zero_metrics(),
+            metrics={**self.task.zero_metrics(), "physics_reset": jnp.zeros((), F32)},
             info=info,
         )
 
@@ -120,7 +120,8 @@ class MjxEnv(Env):
             obs=self.task.observation(data, info["goal"]),
             reward=jnp.where(stable, reward, 0.0).astype(F32),
             done=jnp.where(stable, terminated.astype(F32), 1.0).astype(F32),
-            metrics={**state.metrics, **metrics},
+            # 1.0 where this step was undone: the solvers report the fraction (train/physics_reset_fraction)
+            metrics={**state.metrics, **metrics, "physics_reset": jnp.where(stable, 0.0, 1.0).astype(F32)},
             info=info,
         )
 

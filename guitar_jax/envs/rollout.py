@@ -3,6 +3,7 @@
 from typing import Any, Callable
 
 import jax
+import jax.numpy as jnp
 
 
 def rollout(step: Callable, act: Callable, record: Callable, state, xs, *, length: int | None = None,
@@ -34,7 +35,7 @@ def rollout(step: Callable, act: Callable, record: Callable, state, xs, *, lengt
 
 
 def record_transition(env) -> Callable:
-    """A `record` for a `TrainEnv`: (its Transition, (done, episode_return, episode_length) after the step)."""
+    """A `record` for a `TrainEnv`: (its Transition, `episode_info` after the step)."""
 
     def record(state, action, aux, nxt):
         return env.transition(state, action, nxt), episode_info(nxt)
@@ -42,6 +43,9 @@ def record_transition(env) -> Callable:
     return record
 
 
-def episode_info(nxt) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """(done, episode return, episode length) of a `TrainEnv` state just stepped, for episode metrics."""
-    return nxt.done, nxt.info["episode_return"], nxt.info["episode_length"]
+def episode_info(nxt) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+    """(done, episode return, episode length, physics reset) of a `TrainEnv` state just stepped, for
+    the solvers' metrics; physics reset is 1.0 where `MjxEnv.step` undid a step that blew up (0.0
+    for an env without the guard)."""
+    reset = nxt.metrics.get("physics_reset", jnp.zeros_like(nxt.done))
+    return nxt.done, nxt.info["episode_return"], nxt.info["episode_length"], reset
