@@ -1,9 +1,17 @@
-"""Test-session settings: a persistent XLA compilation cache shared by every test run."""
+"""Test-session settings: a persistent XLA compilation cache shared by every test run, and XLA:CPU's
+backend at -O0 (set before JAX starts its backends, so subprocesses of a test inherit it too)."""
 
 import os
 from pathlib import Path
 
-import jax
+# The suite compiles far more than it runs (tiny programs, a few iterations each): XLA:CPU's LLVM
+# backend at -O0 compiles faster and these programs run no slower. Cold cache, 2-core AMD EPYC,
+# 2026-12-25: the fast tier 260.7 s -> 209.3 s; test_sac's learning test 62.6 -> 40.8 s, test_irl's
+# 61.2 -> 59.4 s (docs/reliability.md). GUITAR_JAX_TEST_XLA_OPT=1 keeps XLA's default level.
+if os.environ.get("GUITAR_JAX_TEST_XLA_OPT", "") in ("", "0") and "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
+
+import jax  # noqa: E402  (after XLA_FLAGS)
 
 # MJX compiles take 15-20 s each on 2 CPU cores; cache them across runs and processes.
 _CACHE = os.environ.get("GUITAR_JAX_TEST_CACHE", str(Path(__file__).resolve().parents[1] / ".jax_cache"))
