@@ -5,9 +5,9 @@ import os
 from pathlib import Path
 
 # The suite compiles far more than it runs (tiny programs, a few iterations each): XLA:CPU's LLVM
-# backend at -O0 compiles faster and these programs run no slower. Cold cache, 2-core AMD EPYC,
-# 2026-12-25: the fast tier 260.7 s -> 209.3 s; test_sac's learning test 62.6 -> 40.8 s, test_irl's
-# 61.2 -> 59.4 s (docs/reliability.md). GUITAR_JAX_TEST_XLA_OPT=1 keeps XLA's default level.
+# backend at -O0 compiles faster, and most of these programs run about as fast. Cold caches, 2-core
+# AMD EPYC, 2026-12-25: the full suite 32:01-33:32 -> 26:45, the fast tier 260.7 -> 209.3 s; a few
+# run-bound tests lose (docs/reliability.md). GUITAR_JAX_TEST_XLA_OPT=1 keeps XLA's default level.
 if os.environ.get("GUITAR_JAX_TEST_XLA_OPT", "") in ("", "0") and "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
 
