@@ -205,6 +205,8 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
     its wall-clock figures (metrics' time/wall_s, the summary's wall_clock_s and references_s) go on
     counting from the earlier calls' (setup of each call included).
     logger: "jsonl" (metrics.jsonl only) or "tensorboard" (also TensorBoard events, run_log.py).
+    A period whose metrics or parameters are not finite ends the run: the periods before keep their
+    rows, curve and summary (stopped_by "non_finite", the error), then the NonFiniteError is raised.
     """
 
     t_start = time.time()
@@ -225,7 +227,7 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
     references_s = time.time() - t_ref
     wall_before = 0.0  # a resumed run's wall-clock up to its last saved evaluation
 
-    stopped_by = "steps"
+    stopped_by, error = "steps", None
     run_log = RunLog(run_dir, logger)
     if cfg.algo in ("bc", "bc_mix"):
         last = run_bc(cfg, exp, run_log, k_init)
@@ -260,7 +262,11 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
             t0 = time.time()
             states, metrics = chunk(states)
             policies = jax.vmap(algo.policy)(states)
-            check_finite(metrics, (policies, states.disc.params), i * per_eval, ckpt_dir)
+            try:
+                check_finite(metrics, (policies, states.disc.params), i * per_eval, ckpt_dir)
+            except NonFiniteError as err:  # the periods before keep their summary and curve; main() reports it
+                stopped_by, error = "non_finite", err
+                break
             ev = evaluator(policies, jax.random.split(jax.random.fold_in(k_eval, i), cfg.seeds))
             jax.block_until_ready(ev)
             elapsed = time.time() - t0
@@ -304,7 +310,11 @@ def train(cfg: Config, run_dir: Path, *, time_budget: float | None = None, progr
         "wall_clock_s": wall_before + time.time() - t_start, "references_s": references_s, "device": jax.devices()[0].device_kind,
         "xla_flags": os.environ.get("XLA_FLAGS", ""),  # main() opts into guitar_jax/_xla_flags.py
     }
+    if error is not None:
+        summary["error"] = str(error)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    if error is not None:
+        raise error
     return summary
 
 

@@ -328,6 +328,9 @@ def test_diverging_run_stops_naming_the_iteration_and_keeps_its_checkpoint(unint
     assert "became non-finite (NaN or inf) at outer iteration 3" in cli_error(err), err
     assert f"Last good checkpoint: {step_1}" in err
     assert len(rows(run_dir)) == 1  # the diverged chunk wrote no row ...
+    summary = json.loads((run_dir / "summary.json").read_text())  # ... but the periods before have their summary
+    assert summary["stopped_by"] == "non_finite" and not summary["finished"] and "outer iteration 3" in summary["error"]
+    assert (run_dir / "curves.png").is_file()
     assert checkpoints(run_dir) == ["step_000000001", "step_000000002.orbax-checkpoint-tmp-123"]  # ... nor a step
     _, algo, init, *_ = real(cfg)
     template = init(jax.random.split(jax.random.key(0), cfg.seeds))
