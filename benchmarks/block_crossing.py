@@ -47,16 +47,15 @@ def start_states(env, dataset_name: str, x_lo: float, count: int, seed: int = 0)
     return {k: jnp.asarray(np.asarray(getattr(buf, k))[rows]) for k in ("qpos", "qvel", "t", "goal")}
 
 
-def make_rollout(env, network, steps: int, from_start: bool = False):
-    """params, states, key -> (crossed [N], final x [N], best progress [N]): mode actions from each
-    state until the episode ends (the line, or the env's horizon) or `steps` pass; progress is the
-    maze's metres along the geodesic from the start cell (metrics["progress"]). network None holds
-    the actions at 0 (what the state's own momentum does); from_start draws N start states instead."""
+def make_rollout(env, network, steps: int, n: int):
+    """params, states, key -> (crossed [n], final x [n], best progress [n]): mode actions from each
+    of the n states until the episode ends (the line, or the env's horizon) or `steps` pass; progress
+    is the maze's metres along the geodesic from the start cell (metrics["progress"]). network None
+    holds the actions at 0 (what the state's own momentum does); states None draws n start states."""
 
     def run(params, states, key):
-        n = states["t"].shape[0]
         keys = jax.random.split(key, n)
-        if from_start:
+        if states is None:
             state = jax.vmap(env.reset)(keys)
         else:
             state = jax.vmap(env.reset_to)(states["qpos"], states["qvel"], states["t"], keys, states["goal"])
@@ -102,7 +101,7 @@ def main(argv=None) -> int:
         return 2
     cfg = cfgs[learners[0]]
     env = gj.make_env(cfg.env)
-    states = start_states(env, cfg.offline_data, args.x_lo, args.states)
+    states = None if args.from_start else start_states(env, cfg.offline_data, args.x_lo, args.states)
     key = jax.random.key(0)
     steps = env.episode_length if args.from_start else args.steps
     results = {"run_dir": str(args.run_dir), "env": cfg.env, "states": args.states, "steps": steps,
@@ -112,7 +111,7 @@ def main(argv=None) -> int:
     rollouts = {}
 
     def rollout(network, params):
-        run = rollouts.setdefault(repr(network), make_rollout(env, network, steps, args.from_start))
+        run = rollouts.setdefault(repr(network), make_rollout(env, network, steps, args.states))
         return summarise(*jax.device_get(run(params, states, key)))
 
     for label, name, network, params in reference_policies(cfg, env):

@@ -453,10 +453,12 @@ def summary_table(summary: dict) -> str:
         lines.append(f"| {algo} | not applicable | {why.split(':')[0]} | | | |")
     shown = ", ".join(f"{k} {v:.{stat_dec}f}" for k, v in refs.items() if v is not None)
     cards = ", ".join(sorted(set(summary.get("devices", [])))) or "unknown"
-    stopped = [f"Stopped early: {summary['error']}"] if summary.get("error") else []
+    notes = []
     if "physics_resets" in summary:
         counts = ", ".join(f"{a} {n:,}" for a, n in summary["physics_resets"].items())
-        stopped.insert(0, f"Physics guard (a blown-up step undone, its episode ended): {counts} env steps.")
+        notes.append(f"Physics guard (a blown-up step undone, its episode ended): {counts} env steps.")
+    if summary.get("error"):
+        notes.append(f"Stopped early: {summary['error']}")
     return "\n".join(lines + ["", f"References (ground-truth return on the learner env): {shown}.",
                                f"Wall-clock {summary['wall_clock_s'] / 60:.1f} min on {cards} (every call of the run).",
-                               *stopped, ""])
+                               *notes, ""])
