@@ -73,7 +73,8 @@ def build_resets(cfg: Config, env, expert, offline, key):
     if cfg.reset_mode == "bc_rollin":
         network, params = bc_policy(cfg, sources, key)
         # A pool the IRL loop redraws every outer iteration (see resets.Rollin).
-        return resets_lib.Rollin(env, network, params, cfg.rollin_states, terminations=cfg.learner_terminations)
+        return resets_lib.Rollin(env, network, params, cfg.rollin_states, terminations=cfg.learner_terminations,
+                                 actions=cfg.rollin_actions)
     if cfg.reset in ("expert", "mix") and not resets_lib.same_body(expert, env):
         raise ConfigError(
             f"{cfg.algo.upper()} resets to expert states, but the expert data '{cfg.expert_data}' was recorded on "

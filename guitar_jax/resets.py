@@ -19,6 +19,8 @@ from guitar_jax.envs.wrapper import _where_rows
 __all__ = ["ModelMismatchError", "ResetBuffer", "Rollin", "from_dataset", "from_dataset_among_walls", "from_rollin",
            "recorded_model", "same_body"]
 
+ROLLIN_ACTIONS = ("sample", "mode")  # Config.rollin_actions
+
 
 def from_dataset(dataset, env, *, same_model: bool = True) -> ResetBuffer:
     """The states of a `guitar_jax.data.Dataset` as a reset buffer for `env` (model checked)."""
@@ -91,16 +93,20 @@ class Rollin:
 
     The paper, at each reset drawn with probability alpha, rolls the BC policy in from a start
     state for t ~ U{0..H-1} steps and hands the learner the state with H - t steps left. A pool
-    slot is one such reset: its own t, its own start state, the BC policy's stochastic actions.
+    slot is one such reset: its own t, its own start state, the BC policy's actions.
     The IRL loop draws a fresh pool with a fresh key every outer iteration, so the solver's
     buffer resets are (up to repeats of a slot within an iteration) the paper's fresh roll-ins.
 
     A roll-in that terminates (a fall) at or before step t cannot hand over a live state; its
     slot resets to its start state with t = 0, and `draw` reports the fraction that did.
 
-    network, params: the BC policy (`network.sample` is used: stochastic, as the paper's rollout).
+    network, params: the BC policy.
     size: pool slots N; one draw costs N * (H - 1) env steps, run as H - 1 steps of N envs.
     terminations: whether a task termination ends a roll-in (the learner's setting).
+    actions: "sample" (`network.sample`, the BC policy's own stochastic actions) or "mode" (its
+      deterministic tanh(mean)); the paper's "roll out the BC policy" does not say which. A fit to
+      trembled data has a wide std, and its samples fall where its mode does not
+      (benchmarks/rollin_fell.py).
     """
 
     env: Any
@@ -108,10 +114,20 @@ class Rollin:
     params: Any
     size: int
     terminations: bool = True
+    actions: str = "sample"
 
     def __post_init__(self):
         if self.size <= 0:
             raise ValueError(f"a BC roll-in pool needs size > 0 slots, got {self.size} (Config.rollin_states)")
+        if self.actions not in ROLLIN_ACTIONS:
+            raise ValueError(f"roll-in actions '{self.actions}' are unknown; valid: {', '.join(ROLLIN_ACTIONS)} "
+                             f"(Config.rollin_actions)")
+
+    def act(self, obs: jax.Array, key: jax.Array) -> jax.Array:
+        """The roll-in's actions [N, act] at obs [N, obs]."""
+        if self.actions == "mode":
+            return self.network.mode(self.params, obs)
+        return self.network.sample(self.params, obs, key)[0]
 
     def draw(self, key: jax.Array) -> tuple[ResetBuffer, jax.Array]:
         """(a pool of `size` roll-in resets, [] fraction of slots whose roll-in fell); jittable."""
@@ -128,7 +144,7 @@ class Rollin:
             state, kept, fell = carry
             k, k_step = x
             kept = keep_at(k, state, kept)
-            state = jax.vmap(env.step)(state, self.network.sample(self.params, state.obs, k_step)[0])
+            state = jax.vmap(env.step)(state, self.act(state.obs, k_step))
             if self.terminations:  # the state after step k + 1 is terminal: no live hand-over at t >= k + 1
                 fell = fell | ((state.done > 0) & (k + 1 <= t))
             return (state, kept, fell), None
@@ -143,6 +159,7 @@ class Rollin:
         return buffer, jnp.mean(fell.astype(F32))
 
 
-def from_rollin(env, network, params, num_states: int, key: jax.Array, terminations: bool = True) -> ResetBuffer:
+def from_rollin(env, network, params, num_states: int, key: jax.Array, terminations: bool = True,
+                actions: str = "sample") -> ResetBuffer:
     """One pool of `num_states` BC roll-in resets (see `Rollin`), drawn once from `key`."""
-    return jax.jit(Rollin(env, network, params, num_states, terminations).draw)(key)[0]
+    return jax.jit(Rollin(env, network, params, num_states, terminations, actions).draw)(key)[0]

@@ -18,3 +18,21 @@ _CACHE = os.environ.get("GUITAR_JAX_TEST_CACHE", str(Path(__file__).resolve().pa
 jax.config.update("jax_compilation_cache_dir", _CACHE)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+# The longest files first (cold-cache seconds, 2-core AMD EPYC, 2026-12-25). `--dist loadfile`
+# hands each worker whole files in queue order, and xdist orders that queue by each file's number of
+# tests (its loadscope reorder): a long file of few tests came last and ran alone at the end, the
+# two workers finishing 185 s apart. Longest first, in seconds, evens them; the rest keep their order.
+LONGEST_FIRST = ("test_irl.py", "test_compare.py", "test_sweep.py", "test_envs.py", "test_faults.py",
+                 "test_resets.py", "test_ppo.py", "test_td3bc.py", "test_gsde.py", "test_rollin.py",
+                 "test_walls.py", "test_sac.py", "test_experts.py")
+
+
+def pytest_configure(config):
+    if hasattr(config.option, "loadscopereorder"):  # pytest-xdist's, in the process that schedules
+        config.option.loadscopereorder = False
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # a stable sort: tests keep their order in a file

@@ -18,6 +18,7 @@ EXPECTED = {
 ABLATIONS = {
     "dynamics_alpha": (("humanoid_long_thigh",), ("guitar", "guitar@alpha=0.25", "guitar@alpha=0.1", "mm"), "paper", 5),
     "block_terminations": (("antmaze_block",), ("guitar", "filter", "mm"), "paper", 10),
+    "no_model_rollin_mode": (("ant",), ("guitar", "filter", "mm"), "paper", 5),
 }
 
 
@@ -38,8 +39,9 @@ def test_every_figure_resolves_to_one_program_per_setting():
 
 def test_an_ablation_is_one_program_of_variants():
     """dynamics_alpha: GUITAR at three alphas beside MM in one program; block_terminations: the block
-    maze's three IRL algorithms with fixed-horizon learner episodes, its resets the figure's. Each
-    labels its departure."""
+    maze's three IRL algorithms with fixed-horizon learner episodes, its resets the figure's;
+    no_model_rollin_mode: the no-generative-model figure on ant, its roll-ins by the BC policy's mode.
+    Each labels its departure."""
     for name, (settings, algos, preset, seeds) in ABLATIONS.items():
         figure = experiments.load(name)
         assert (figure.settings, figure.algos, figure.preset, figure.seeds) == (settings, algos, preset, seeds)
@@ -52,9 +54,13 @@ def test_an_ablation_is_one_program_of_variants():
                 assert [cfgs[a].alpha for a in algos[:3]] == [0.5, 0.25, 0.1]
                 assert all(c.num_envs == 16 and c.sac.train_freq == 4 and c.reward_shift == "learner_max"
                            for c in cfgs.values())
-            else:
+            elif name == "block_terminations":
                 figure_cfgs = experiments.configs(experiments.load("block"), setting)
                 assert all(not c.learner_terminations for c in cfgs.values())
+                assert [cfgs[a].reset for a in algos] == [figure_cfgs[a].reset for a in algos]
+            else:  # no_model_rollin_mode: the no_model figure's roll-ins, by their mode
+                figure_cfgs = experiments.configs(experiments.load("no_model"), setting)
+                assert all(c.rollin_actions == "mode" and c.reset_mode == "bc_rollin" for c in cfgs.values())
                 assert [cfgs[a].reset for a in algos] == [figure_cfgs[a].reset for a in algos]
 
 

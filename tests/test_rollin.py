@@ -199,3 +199,39 @@ def test_the_irl_loop_redraws_the_pool_every_iteration(env, bc):
     assert not np.array_equal(np.asarray(first.t), np.asarray(second.t))
     assert float(metrics["resets/rollin_fell"]) == 0.0
     assert np.isfinite(float(metrics["disc/loss"]))
+
+
+class ModeOf:
+    """A policy whose `sample` is another network's mode: what Rollin(actions="mode") must equal."""
+
+    def __init__(self, network):
+        self.network = network
+
+    def sample(self, params, obs, key):
+        return self.network.mode(params, obs), None
+
+
+def test_mode_actions_roll_in_by_the_policys_mode(env, bc):
+    """rollin_actions = "mode": the pool rolled in by network.mode (bit for bit), not its samples."""
+    network, params = bc
+    mode, _ = jax.jit(Rollin(env, network, params, 64, actions="mode").draw)(jax.random.key(1))
+    by_hand, _ = jax.jit(Rollin(env, ModeOf(network), params, 64).draw)(jax.random.key(1))
+    sampled, _ = jax.jit(Rollin(env, network, params, 64).draw)(jax.random.key(1))
+    np.testing.assert_array_equal(np.asarray(mode.qpos), np.asarray(by_hand.qpos))
+    np.testing.assert_array_equal(np.asarray(mode.t), np.asarray(sampled.t))  # the same t, other actions
+    assert not np.allclose(np.asarray(mode.qpos), np.asarray(sampled.qpos))
+    with pytest.raises(ValueError, match="rollin_actions"):
+        Rollin(env, network, params, 64, actions="argmax")
+
+
+def test_the_config_picks_the_rollin_actions(env):
+    from guitar_jax.config import ConfigError, load_config
+    from guitar_jax.data import get_dataset
+    from guitar_jax.experiment import build_resets
+
+    sets = {"reset_mode": "bc_rollin", "rollin_actions": "mode", "bc.steps": 20, "bc.log_every": 10}
+    cfg = load_config("filter", ENV, "cpu", sets)
+    rollin = build_resets(cfg, env, get_dataset("pointmass_expert"), None, jax.random.key(0))
+    assert isinstance(rollin, Rollin) and rollin.actions == "mode"
+    with pytest.raises(ConfigError, match="rollin_actions.*sample"):
+        load_config("filter", ENV, "cpu", {**sets, "rollin_actions": "greedy"})

@@ -313,6 +313,7 @@ class Config:
     # >= 25), so most of them are distinct roll-ins; a draw costs 64 x (H - 1) BC env steps
     # (benchmarks/rollin_refresh.py).
     rollin_states: int = field(64, "BC roll-in pool slots, redrawn every outer iteration (reset_mode=bc_rollin)")
+    rollin_actions: str = field("sample", "the BC roll-in's actions: sample (stochastic) | mode (deterministic tanh(mean))")
     checkpoint_every: int = field(1, "evaluations between checkpoints")
     disc: DiscriminatorConfig = field(DiscriminatorConfig(), "the discriminator")
     sac: SACConfig = field(SACConfig(), "the SAC solver")
@@ -326,6 +327,7 @@ class Config:
         one_of("solver", self.solver, SOLVERS)
         one_of("reset", self.reset, RESETS)
         one_of("reset_mode", self.reset_mode, ("state", "bc_rollin"))
+        one_of("rollin_actions", self.rollin_actions, ("sample", "mode"))  # resets.ROLLIN_ACTIONS
         one_of("auto_reset", self.auto_reset, AUTO_RESETS)
         one_of("learner_source", self.learner_source, ("episodes", "rollout"))
         one_of("reward_shift", self.reward_shift, ("none", "learner_max"))

@@ -122,10 +122,10 @@ def _check_members(reset_buffers: list, alphas: list) -> Rollin | None:
     first = rollins[0]
     for r in rollins[1:]:
         same = (r.env is first.env and r.network == first.network and r.size == first.size
-                and r.terminations == first.terminations)
+                and r.terminations == first.terminations and r.actions == first.actions)
         if not same or jax.tree.structure(r.params) != jax.tree.structure(first.params):
             raise ValueError("the roll-in members of a sweep must share the env, the BC network's sizes, the pool size "
-                             "and terminations (only the BC params may differ)")
+                             "terminations and actions (only the BC params may differ)")
     return first
 
 
