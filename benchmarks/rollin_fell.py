@@ -11,9 +11,9 @@ reset sources, the preset's BC), then for each of `resets.Rollin`'s two action r
     and the t the learner is handed;
   - rolls --episodes whole episodes from start states: the episode lengths (a fall ends one) and
     the ground-truth return;
-and the policy's mean pre-tanh std on the expert's states.
+and the policy's mean pre-tanh std on the expert's states and on the states its episodes visit.
 
-    python benchmarks/rollin_fell.py [--env ant] [--preset paper] [--pool 256] [--episodes 128]
+    python benchmarks/rollin_fell.py [--env ant] [--preset paper] [--pool 256] [--episodes 128] [--algos guitar]
 """
 
 import argparse
@@ -37,23 +37,26 @@ ALGOS = ("guitar", "filter")  # the two that roll in: BC(pi_E + pi_B) and BC(pi_
 
 
 def episodes(rollin: Rollin, n: int, key: jax.Array):
-    """n whole episodes of the roll-in policy from start states: (length [n], return [n]); an
-    episode ends at the task's termination (the learner's setting) or the horizon."""
+    """n whole episodes of the roll-in policy from start states: (length [n], return [n], the
+    policy's mean pre-tanh std on the states it visits [n]); an episode ends at the task's
+    termination (the learner's setting) or the horizon."""
     env, horizon = rollin.env, rollin.env.episode_length
 
     def body(carry, k):
-        state, alive, length, ret = carry
+        state, alive, length, ret, std_sum = carry
+        std = jnp.exp(rollin.network.distribution(rollin.params, state.obs)[1]).mean(axis=-1)
+        std_sum = std_sum + jnp.where(alive, std, 0.0)
         state = jax.vmap(env.step)(state, rollin.act(state.obs, k))
         ret = ret + jnp.where(alive, state.reward, 0.0)
         length = length + alive.astype(jnp.int32)
         alive = alive & (state.done == 0) if rollin.terminations else alive
-        return (state, alive, length, ret), None
+        return (state, alive, length, ret, std_sum), None
 
     k_start, k_act = jax.random.split(key)
     start = jax.vmap(env.reset)(jax.random.split(k_start, n))
-    init = (start, jnp.ones((n,), bool), jnp.zeros((n,), jnp.int32), jnp.zeros((n,)))
-    (_, _, length, ret), _ = jax.lax.scan(body, init, jax.random.split(k_act, horizon))
-    return length, ret
+    init = (start, jnp.ones((n,), bool), jnp.zeros((n,), jnp.int32), jnp.zeros((n,)), jnp.zeros((n,)))
+    (_, _, length, ret, std_sum), _ = jax.lax.scan(body, init, jax.random.split(k_act, horizon))
+    return length, ret, std_sum / jnp.maximum(length, 1)
 
 
 def measure(algo: str, env_name: str, preset: str, pool: int, n_episodes: int, sets: dict, seed: int) -> dict:
@@ -73,8 +76,7 @@ def measure(algo: str, env_name: str, preset: str, pool: int, n_episodes: int, s
         t0 = time.time()
         buffer, fell = jax.jit(rollin.draw)(jax.random.key(seed + 1))
         t = np.asarray(buffer.t)
-        length, ret = jax.jit(lambda k: episodes(rollin, n_episodes, k))(jax.random.key(seed + 2))
-        length, ret = np.asarray(length), np.asarray(ret)
+        length, ret, std = (np.asarray(x) for x in jax.jit(lambda k: episodes(rollin, n_episodes, k))(jax.random.key(seed + 2)))
         row["actions"][actions] = {
             "rollin_fell": float(fell), "handed_t_median": float(np.median(t)), "handed_t_mean": float(t.mean()),
             "handed_t0_fraction": float(np.mean(t == 0)),
@@ -82,6 +84,7 @@ def measure(algo: str, env_name: str, preset: str, pool: int, n_episodes: int, s
             "episode_length_quartiles": [float(q) for q in np.percentile(length, [25, 75])],
             "episodes_to_horizon": float(np.mean(length == env.episode_length)),
             "episode_return_mean": float(ret.mean()), "episode_return_median": float(np.median(ret)),
+            "pre_tanh_std_on_visited_states": float(std.mean()),
             "seconds": round(time.time() - t0, 1)}
     return row
 
@@ -94,19 +97,22 @@ def main():
     p.add_argument("--episodes", type=int, default=128, help="whole episodes from start states per action rule")
     p.add_argument("--bc-steps", type=int, default=0, help="BC gradient steps (0: the preset's)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS)
     args = p.parse_args()
     sets = {"bc.steps": args.bc_steps} if args.bc_steps else {}
     rows = []
-    for algo in ALGOS:
+    for algo in args.algos:
         row = measure(algo, args.env, args.preset, args.pool, args.episodes, sets, args.seed)
         rows.append(row)
         for actions, r in row["actions"].items():
             print(f"{args.env} {algo} (BC on {row['reset']}, {row['bc_pairs']} pairs, std {row['pre_tanh_std_on_expert_states']:.3f}) "
                   f"{actions}: rollin_fell {r['rollin_fell']:.2f}, handed t median {r['handed_t_median']:.0f}; "
                   f"episodes from start: length median {r['episode_length_median']:.0f}, "
-                  f"{100 * r['episodes_to_horizon']:.0f}% to the horizon, return mean {r['episode_return_mean']:.0f}",
+                  f"{100 * r['episodes_to_horizon']:.0f}% to the horizon, return mean {r['episode_return_mean']:.0f}, "
+                  f"std on visited states {r['pre_tanh_std_on_visited_states']:.3f}",
                   flush=True)
-    print(write_result(f"rollin_fell-{args.env}-{args.preset}", {"pool": args.pool, "episodes": args.episodes,
+    name = f"rollin_fell-{args.env}-{args.preset}" + ("" if args.algos == list(ALGOS) else "-" + "-".join(args.algos))
+    print(write_result(name, {"pool": args.pool, "episodes": args.episodes,
                                                                   "seed": args.seed, "rows": rows}))
 
 
