@@ -25,7 +25,7 @@ import numpy as np
 
 from guitar_jax.config import load_config
 from guitar_jax.envs import make_env
-from guitar_jax.experiment import bc_policy, load_data
+from guitar_jax.experiment import bc_policy, load_data, reset_sources
 from guitar_jax.resets import ROLLIN_ACTIONS, Rollin
 
 try:
@@ -63,7 +63,7 @@ def measure(algo: str, env_name: str, preset: str, pool: int, n_episodes: int, s
     cfg = load_config(algo, env_name, preset, sets)
     env = make_env(cfg.env)
     expert, offline = load_data(cfg)
-    sources = {"expert": [expert], "offline": [offline], "mix": [expert, offline]}[cfg.reset]
+    sources = reset_sources(cfg, expert, offline)
     t0 = time.time()
     network, params = bc_policy(cfg, sources, jax.random.key(seed))
     fit_s = time.time() - t0
@@ -112,8 +112,7 @@ def main():
                   f"std on visited states {r['pre_tanh_std_on_visited_states']:.3f}",
                   flush=True)
     name = f"rollin_fell-{args.env}-{args.preset}" + ("" if args.algos == list(ALGOS) else "-" + "-".join(args.algos))
-    print(write_result(name, {"pool": args.pool, "episodes": args.episodes,
-                                                                  "seed": args.seed, "rows": rows}))
+    print(write_result(name, {"pool": args.pool, "episodes": args.episodes, "seed": args.seed, "rows": rows}))
 
 
 if __name__ == "__main__":

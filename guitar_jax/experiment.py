@@ -65,11 +65,16 @@ def _clone(cfg: Config, datasets, key, td3bc_trainer, bc_trainer):
     return network, params
 
 
+def reset_sources(cfg: Config, expert, offline) -> list:
+    """The datasets cfg.reset draws from (a BC roll-in policy is fitted to their union)."""
+    return {"expert": [expert], "offline": [offline], "mix": [expert, offline]}[cfg.reset]
+
+
 def build_resets(cfg: Config, env, expert, offline, key):
     """The solver's reset distribution of cfg.reset / cfg.reset_mode (None for start states)."""
     if cfg.reset == "start":
         return None
-    sources = {"expert": [expert], "offline": [offline], "mix": [expert, offline]}[cfg.reset]
+    sources = reset_sources(cfg, expert, offline)
     if cfg.reset_mode == "bc_rollin":
         network, params = bc_policy(cfg, sources, key)
         # A pool the IRL loop redraws every outer iteration (see resets.Rollin).

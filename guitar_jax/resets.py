@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+from guitar_jax.config.schema import ROLLIN_ACTIONS
 from guitar_jax.envs.build import body_fingerprint, build_model, fingerprint
 from guitar_jax.envs.model_check import ModelMismatchError
 from guitar_jax.envs.reset_buffer import ResetBuffer
@@ -18,8 +19,6 @@ from guitar_jax.envs.wrapper import _where_rows
 
 __all__ = ["ModelMismatchError", "ResetBuffer", "Rollin", "from_dataset", "from_dataset_among_walls", "from_rollin",
            "recorded_model", "same_body"]
-
-ROLLIN_ACTIONS = ("sample", "mode")  # Config.rollin_actions
 
 
 def from_dataset(dataset, env, *, same_model: bool = True) -> ResetBuffer:
