@@ -35,6 +35,16 @@ def bc(env):
     return policy.network, policy.params
 
 
+class ModeOf:
+    """A policy whose `sample` is another network's mode: the old pool's policy, and what Rollin(actions="mode") must equal."""
+
+    def __init__(self, network):
+        self.network = network
+
+    def sample(self, params, obs, key):
+        return self.network.mode(params, obs), None
+
+
 def fresh_rollins(env, network, params, key, n):
     """n independent resets as the paper draws them: t ~ U{0..H-1}, then t stochastic BC steps from
     a start state, each reset its own episode (qpos [n, nq], qvel [n, nv], t [n])."""
@@ -101,12 +111,7 @@ def test_the_check_rejects_deterministic_rollins(env, bc, reference):
     """The statistics check has power: the old pool's policy (BC's mode, no action noise) rolls in
     to other states, and the check names them (the same pool size, t still uniform)."""
     network, params = bc
-
-    class Mode:  # the BC policy acting by its mode, as from_rollin did before
-        def sample(self, params, obs, key):
-            return network.mode(params, obs), None
-
-    buffer, _ = jax.jit(Rollin(env, Mode(), params, POOL).draw)(jax.random.key(1))
+    buffer, _ = jax.jit(Rollin(env, ModeOf(network), params, POOL).draw)(jax.random.key(1))  # as from_rollin did before
     found = mismatches(buffer, reference, env.episode_length)
     assert found and not any(f.startswith("t not uniform") for f in found), found
 
@@ -199,16 +204,6 @@ def test_the_irl_loop_redraws_the_pool_every_iteration(env, bc):
     assert not np.array_equal(np.asarray(first.t), np.asarray(second.t))
     assert float(metrics["resets/rollin_fell"]) == 0.0
     assert np.isfinite(float(metrics["disc/loss"]))
-
-
-class ModeOf:
-    """A policy whose `sample` is another network's mode: what Rollin(actions="mode") must equal."""
-
-    def __init__(self, network):
-        self.network = network
-
-    def sample(self, params, obs, key):
-        return self.network.mode(params, obs), None
 
 
 def test_mode_actions_roll_in_by_the_policys_mode(env, bc):
