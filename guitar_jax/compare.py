@@ -46,8 +46,9 @@ from guitar_jax.stats import iqm_interval
 log = logging.getLogger("guitar_jax.run")
 
 BC_ALGOS = ("bc", "bc_mix")
-# What the algorithms' own config files (configs/algos/*.toml) set: the members may differ in these only.
-MEMBER_KEYS = {"algo", "reset", "alpha", "reset_mode"}
+# What the algorithms' own config files (configs/algos/*.toml) set, and the roll-in's action rule
+# (sample or mode, a member's data in a sweep): the members may differ in these only.
+MEMBER_KEYS = {"algo", "reset", "alpha", "reset_mode", "rollin_actions"}
 
 
 # A variant of an IRL algorithm, "guitar@alpha=0.25", is one more member of the program (an

@@ -105,7 +105,8 @@ class Rollin:
     actions: "sample" (`network.sample`, the BC policy's own stochastic actions) or "mode" (its
       deterministic tanh(mean)); the paper's "roll out the BC policy" does not say which. A fit to
       trembled data has a wide std, and its samples fall where its mode does not
-      (benchmarks/rollin_fell.py).
+      (benchmarks/rollin_fell.py). In a sweep it is a member's data instead, a bool array (True:
+      mode), so members that differ in it share one program (irl.sweep).
     """
 
     env: Any
@@ -118,12 +119,15 @@ class Rollin:
     def __post_init__(self):
         if self.size <= 0:
             raise ValueError(f"a BC roll-in pool needs size > 0 slots, got {self.size} (Config.rollin_states)")
-        if self.actions not in ROLLIN_ACTIONS:
+        if isinstance(self.actions, str) and self.actions not in ROLLIN_ACTIONS:
             raise ValueError(f"roll-in actions '{self.actions}' are unknown; valid: {', '.join(ROLLIN_ACTIONS)} "
                              f"(Config.rollin_actions)")
 
     def act(self, obs: jax.Array, key: jax.Array) -> jax.Array:
         """The roll-in's actions [N, act] at obs [N, obs]."""
+        if not isinstance(self.actions, str):  # a sweep member's flag: both, then its choice
+            return jnp.where(self.actions, self.network.mode(self.params, obs),
+                             self.network.sample(self.params, obs, key)[0])
         if self.actions == "mode":
             return self.network.mode(self.params, obs)
         return self.network.sample(self.params, obs, key)[0]

@@ -324,7 +324,7 @@ def parse_args(argv):
     p.add_argument("--env", help="learner env (default humanoid_long_thigh); see python -m guitar_jax.envs list")
     p.add_argument("--algo", help=f"one of {', '.join(ALGOS)} (default guitar); several, comma-separated "
                    "(guitar,mm,filter,bc), or all: a comparison run, the IRL ones in one program; a variant, "
-                   "e.g. guitar@alpha=0.25, is one more member (an ablation: alpha, reset or reset_mode)")
+                   "e.g. guitar@alpha=0.25, is one more member (an ablation: alpha, reset, reset_mode or rollin_actions)")
     p.add_argument("--preset", help="cpu (2 cores, ~20 min; the default), gpu (PPO on 4,096 envs, learner samples in the "
                    "PPO batch) or paper (the paper's SAC hyperparameters)")
     p.add_argument("--seeds", type=int, help="seeds, vmapped in one process")

@@ -18,7 +18,7 @@ EXPECTED = {
 ABLATIONS = {
     "dynamics_alpha": (("humanoid_long_thigh",), ("guitar", "guitar@alpha=0.25", "guitar@alpha=0.1", "mm"), "paper", 5),
     "block_terminations": (("antmaze_block",), ("guitar", "filter", "mm"), "paper", 10),
-    "no_model_rollin_mode": (("ant",), ("guitar", "filter", "mm"), "paper", 5),
+    "no_model_rollin_mode": (("ant",), ("guitar", "guitar@rollin_actions=mode", "filter", "mm"), "paper", 5),
 }
 
 
@@ -40,7 +40,8 @@ def test_every_figure_resolves_to_one_program_per_setting():
 def test_an_ablation_is_one_program_of_variants():
     """dynamics_alpha: GUITAR at three alphas beside MM in one program; block_terminations: the block
     maze's three IRL algorithms with fixed-horizon learner episodes, its resets the figure's;
-    no_model_rollin_mode: the no-generative-model figure on ant, its roll-ins by the BC policy's mode.
+    no_model_rollin_mode: the no-generative-model figure on ant beside GUITAR rolling in by the BC
+    policy's mode.
     Each labels its departure."""
     for name, (settings, algos, preset, seeds) in ABLATIONS.items():
         figure = experiments.load(name)
@@ -58,10 +59,11 @@ def test_an_ablation_is_one_program_of_variants():
                 figure_cfgs = experiments.configs(experiments.load("block"), setting)
                 assert all(not c.learner_terminations for c in cfgs.values())
                 assert [cfgs[a].reset for a in algos] == [figure_cfgs[a].reset for a in algos]
-            else:  # no_model_rollin_mode: the no_model figure's roll-ins, by their mode
+            else:  # no_model_rollin_mode: the no_model figure's members, and GUITAR by its mode
                 figure_cfgs = experiments.configs(experiments.load("no_model"), setting)
-                assert all(c.rollin_actions == "mode" and c.reset_mode == "bc_rollin" for c in cfgs.values())
-                assert [cfgs[a].reset for a in algos] == [figure_cfgs[a].reset for a in algos]
+                assert all(c.reset_mode == "bc_rollin" for c in cfgs.values())
+                assert [c.rollin_actions for c in cfgs.values()] == ["sample", "mode", "sample", "sample"]
+                assert [cfgs[a].reset for a in algos] == [figure_cfgs[a.split("@")[0]].reset for a in algos]
 
 
 def test_unknown_figures_and_keys_are_named(tmp_path, monkeypatch, capsys):

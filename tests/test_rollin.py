@@ -7,6 +7,8 @@ with H - t steps left. The reference below computes exactly that, one independen
 reset, and the pool must agree with it within sampling error.
 """
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -217,6 +219,20 @@ def test_mode_actions_roll_in_by_the_policys_mode(env, bc):
     assert not np.allclose(np.asarray(mode.qpos), np.asarray(sampled.qpos))
     with pytest.raises(ValueError, match="rollin_actions"):
         Rollin(env, network, params, 64, actions="argmax")
+
+
+def test_a_sweep_members_flag_picks_its_actions(env, bc):
+    """In a sweep the action rule is a member's data, a bool (True: mode): vmapped over members
+    [mode, sample], each member's pool is that of Rollin(actions="mode") and of "sample" alone."""
+    network, params = bc
+    key = jax.random.key(1)
+    draw = lambda mode: dataclasses.replace(Rollin(env, network, params, 64), actions=mode).draw(key)[0]
+    pools = jax.jit(jax.vmap(draw))(jnp.asarray([True, False]))
+    for member, actions in enumerate(("mode", "sample")):
+        alone, _ = jax.jit(Rollin(env, network, params, 64, actions=actions).draw)(key)
+        np.testing.assert_array_equal(np.asarray(pools.t[member]), np.asarray(alone.t))
+        np.testing.assert_allclose(np.asarray(pools.qpos[member]), np.asarray(alone.qpos), rtol=1e-5, atol=1e-5)
+    assert not np.allclose(np.asarray(pools.qpos[0]), np.asarray(pools.qpos[1]))
 
 
 def test_the_config_picks_the_rollin_actions(env):

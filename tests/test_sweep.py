@@ -116,15 +116,16 @@ def swept(cfg, env, expert, distributions, keys, iterations, devices=None):
 @pytest.mark.slow
 def test_rollin_members_equal_their_runs_alone(env):
     """Without a generative model: GUITAR and FILTER roll in two BC policies (pools redrawn every
-    iteration inside the step), MM rolls in none; the GUITAR and MM members give their runs
-    alone's metrics (FILTER's is the GUITAR path with other params: one compile fewer), and
+    iteration inside the step), GUITAR by the policy's mode and FILTER by its samples (the action
+    rule is a member's data), MM rolls in none; the GUITAR and MM members give their runs alone's
+    metrics (FILTER's is the GUITAR path with other params and actions: one compile fewer), and
     FILTER's other policy shows in its metrics."""
     from guitar_jax.data import get_dataset, load_named_policy
 
     expert = get_dataset("pointmass_expert")
     policy = load_named_policy("pointmass")
     other = jax.tree.map(lambda x: x * 0.5 if jnp.issubdtype(x.dtype, jnp.floating) else x, policy.params)
-    guitar = gj.resets.Rollin(env, policy.network, policy.params, 16)
+    guitar = gj.resets.Rollin(env, policy.network, policy.params, 16, actions="mode")
     filter_ = gj.resets.Rollin(env, policy.network, other, 16)
     cfg = small_config("guitar", seeds=2)
     keys = jax.random.split(jax.random.key(0), 2)

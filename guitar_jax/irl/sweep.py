@@ -17,9 +17,10 @@ buffer (MM) resets into a one-row placeholder with alpha 0: `use` is never true,
 the start draws that `make(..., resets=None)` makes, from the same keys.
 
 Without a generative model (reset_mode bc_rollin) the members' distributions are `resets.Rollin`
-pools instead: the BC policy's params are the member's data (GUITAR rolls in BC(pi_E + pi_B),
-FILTER BC(pi_E)), each member redraws its pool every iteration, and an MM member rolls in the
-first member's policy with alpha 0 (never used). A sweep holds fixed buffers or roll-ins, not both.
+pools instead: the BC policy's params and its action rule (sample or mode) are the member's data
+(GUITAR rolls in BC(pi_E + pi_B), FILTER BC(pi_E)), each member redraws its pool every iteration,
+and an MM member rolls in the first member's policy with alpha 0 (never used). A sweep holds fixed
+buffers or roll-ins, not both.
 
 Several hosts: call `jax.distributed.initialize()` first on every host (it takes the coordinator
 address, process count and id, or reads them from the cluster's environment), then run the same
@@ -48,12 +49,14 @@ AXIS = "sweep"
 class SweepState:
     """irl: IRLState with leaves [M, ...]; resets: ResetBuffer [M, N, ...] (n [M]); alpha: [M];
     rollin: the members' BC roll-in policy params [M, ...] (None for fixed buffers; `resets` is
-    then a start placeholder per member, each step draws the pool)."""
+    then a start placeholder per member, each step draws the pool); rollin_mode: [M] bool, whether
+    a member's roll-in acts by the policy's mode (else its samples), None for fixed buffers."""
 
     irl: loop.IRLState
     resets: ResetBuffer
     alpha: jax.Array
     rollin: object = None
+    rollin_mode: jax.Array = None
 
     @property
     def env_steps(self) -> jax.Array:
@@ -122,10 +125,10 @@ def _check_members(reset_buffers: list, alphas: list) -> Rollin | None:
     first = rollins[0]
     for r in rollins[1:]:
         same = (r.env is first.env and r.network == first.network and r.size == first.size
-                and r.terminations == first.terminations and r.actions == first.actions)
+                and r.terminations == first.terminations)
         if not same or jax.tree.structure(r.params) != jax.tree.structure(first.params):
             raise ValueError("the roll-in members of a sweep must share the env, the BC network's sizes, the pool size "
-                             "terminations and actions (only the BC params may differ)")
+                             "and terminations (only the BC params and the actions, sample or mode, may differ)")
     return first
 
 
@@ -138,24 +141,25 @@ def make_sweep(cfg, env, expert, reset_buffers: list, alphas: list) -> Sweep:
     fixed = [placeholder if b is None or isinstance(b, Rollin) else b for b in reset_buffers]
     stacked = ResetBuffer.stack(fixed)
     alpha = jnp.asarray([a if b is not None else 0.0 for b, a in zip(reset_buffers, alphas)], jnp.float32)
-    bc_params = None if rollin is None else jax.tree.map(
-        lambda *xs: jnp.stack(xs), *[(b if isinstance(b, Rollin) else rollin).params for b in reset_buffers])
+    own = [b if isinstance(b, Rollin) else rollin for b in reset_buffers]  # an MM member: the first's (unused)
+    bc_params = None if rollin is None else jax.tree.map(lambda *xs: jnp.stack(xs), *[r.params for r in own])
+    bc_mode = None if rollin is None else jnp.asarray([r.actions == "mode" for r in own])
     template = loop.make(cfg, env, expert)  # sizes and the network: they do not depend on the resets
     members = len(reset_buffers)
 
-    def member(resets: ResetBuffer, alpha: jax.Array, params) -> loop.IRL:
+    def member(resets: ResetBuffer, alpha: jax.Array, params, mode) -> loop.IRL:
         if rollin is not None:
-            resets = dataclasses.replace(rollin, params=params)
+            resets = dataclasses.replace(rollin, params=params, actions=mode)
         return loop.make(cfg, env, expert, resets=resets, alpha=alpha)
 
     def init(keys: jax.Array) -> SweepState:
         if keys.shape[0] != members:
             raise ValueError(f"init takes one key per member: {members}, got {keys.shape[0]}")
-        irl = jax.vmap(lambda k, r, a, p: member(r, a, p).init(k))(keys, stacked, alpha, bc_params)
-        return SweepState(irl=irl, resets=stacked, alpha=alpha, rollin=bc_params)
+        irl = jax.vmap(lambda k, r, a, p, m: member(r, a, p, m).init(k))(keys, stacked, alpha, bc_params, bc_mode)
+        return SweepState(irl=irl, resets=stacked, alpha=alpha, rollin=bc_params, rollin_mode=bc_mode)
 
     def step_one(state: SweepState) -> tuple[SweepState, dict]:
-        irl, metrics = member(state.resets, state.alpha, state.rollin).step(state.irl)
+        irl, metrics = member(state.resets, state.alpha, state.rollin, state.rollin_mode).step(state.irl)
         return state.replace(irl=irl), metrics
 
     return Sweep(init=init, step=jax.vmap(step_one), policy=jax.vmap(lambda s: template.policy(s.irl)),
