@@ -5,13 +5,27 @@ arrays: a run's scores are [seeds] (one task), a curve's are [seeds, evaluation 
 each point is a task of its own, bootstrapped within itself (rliable's stratified bootstrap).
 """
 
+import contextlib
 import warnings
 
 import numpy as np
+import scipy.stats
 from rliable import library as rly
-from rliable import metrics
 
 BOOTSTRAP_REPS = 2000  # rliable's examples use 2,000-50,000; intervals of 5 seeds settle well before
+
+
+@contextlib.contextmanager
+def _numpy_global_seed(seed: int):
+    """rliable 1.2's StratifiedBootstrap draws its resamples from numpy's global RNG
+    (`update_indices` calls np.random.choice), not from the random_state it is given, so its
+    intervals changed from call to call: seed the global RNG for the call and put it back after."""
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
 
 
 def iqm_interval(scores, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> tuple[float, float, float]:
@@ -27,11 +41,13 @@ def iqm_curve(scores, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> tuple[np.nda
     scores = np.asarray(scores, np.float64)
     if scores.ndim != 2 or scores.shape[0] == 0:
         raise ValueError(f"scores must be [seeds, points] with at least one seed, got shape {scores.shape}")
-    per_point = lambda x: np.array([metrics.aggregate_iqm(x[:, j]) for j in range(x.shape[1])])
+    # rliable's aggregate_iqm (scipy's trim_mean at 0.25) of each point, in one call for all of them:
+    # a Python loop over the points cost ~1 s per curve at 2,000 replicates.
+    per_point = lambda x: scipy.stats.trim_mean(x, 0.25, axis=0)
     if scores.shape[0] == 1:
         point = scores[0]
         return point, point.copy(), point.copy()
-    with warnings.catch_warnings():  # arch 7.2 deprecates the RandomState that rliable 1.2 passes it
+    with warnings.catch_warnings(), _numpy_global_seed(seed):  # arch 7.2 deprecates the RandomState rliable 1.2 passes
         warnings.simplefilter("ignore", FutureWarning)
         points, intervals = rly.get_interval_estimates({"run": scores}, per_point, reps=reps,
                                                        random_state=np.random.RandomState(seed))

@@ -66,6 +66,30 @@ def test_iqm_interval_is_rliables():
     assert point == pytest.approx(3.0) and lo <= point <= hi and hi < 100.0
 
 
+def test_iqm_curve_is_rliables_per_point_and_reproducible():
+    """iqm_curve's one vectorised trimmed mean gives rliable's own per-point IQM and intervals
+    (the same bootstrap draws: rliable's aggregate_iqm applied column by column); the same seed
+    gives the same interval (rliable 1.2 resamples from numpy's global RNG, whatever random_state
+    it is given), and the caller's global RNG is left as it was."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    from guitar_jax.stats import iqm_curve
+
+    scores = np.random.RandomState(1).normal(100.0, 30.0, size=(5, 7))
+    before = np.random.get_state()[1].copy()
+    point, lo, hi = iqm_curve(scores, reps=500, seed=3)
+    assert np.array_equal(np.random.get_state()[1], before)
+    again = iqm_curve(scores, reps=500, seed=3)
+    np.testing.assert_array_equal(np.stack([point, lo, hi]), np.stack(again))
+    by_column = lambda x: np.array([metrics.aggregate_iqm(x[:, j]) for j in range(x.shape[1])])
+    np.random.seed(3)
+    want, interval = rly.get_interval_estimates({"run": scores}, by_column, reps=500)
+    np.testing.assert_allclose(point, want["run"], rtol=1e-12)
+    np.testing.assert_allclose(lo, interval["run"][0], rtol=1e-12)
+    np.testing.assert_allclose(hi, interval["run"][1], rtol=1e-12)
+
+
 def test_steps_to_90_percent_of_pi_star_reads_the_iqm_curve():
     """random 0, pi* 100: the target is 90. IQM of 5 seeds = mean of the middle 3: at the second
     evaluation (80, 90, 95, 99, 0) it is 88.3 (not yet), at the third (89, 90, 91, 0, 200) 90.0."""

@@ -128,14 +128,14 @@ def test_a_body_change_is_still_refused(learner):
 
 @pytest.mark.slow
 def test_filter_reset_buffer_of_antmaze_block_builds():
-    """The shipped expert's own states on its map (4,096 sampled-action transitions: 64 episodes of
+    """The shipped expert's own states on its map (1,024 sampled-action transitions: 16 episodes of
     their first 64 steps, long enough to climb into the cell the learner's map walls off, as its
     100k-state setting collects them, whose collection takes ~15 min on 2 cores) reset into the
-    learner's map."""
+    learner's map. (64 episodes cost 50 s more on 2 cores and drop the same share, ~58%.)"""
     from guitar_jax.data import collect
 
     env = gj.make_env(LEARNER_MAZE)
-    data = collect(gj.make_env(EXPERT_MAZE), EXPERT_MAZE, 4_096, num_envs=64, deterministic=False)
+    data = collect(gj.make_env(EXPERT_MAZE), EXPERT_MAZE, 1_024, num_envs=16, deterministic=False)
     resets = from_dataset_among_walls(data, env)
     maze = env.spec.maze
     # A lower bound by hand: torso centres inside the learner's walls where the expert's map is free.
