@@ -13,7 +13,7 @@ from guitar_jax.config import ConfigError, diff
 from guitar_jax.stats import iqm_interval
 
 SETS = {"num_envs": 64, "disc_every": 10_240, "eval_every": 20_480, "eval_episodes": 8, "reference_episodes": 8,
-        "disc.batch_size": 512, "bc.steps": 2_000}
+        "disc.batch_size": 512, "bc.steps": 500}
 CLI = ["--env", "pointmass", "--seeds", "2", "--steps", "40960", "--no-progress"] + \
     [a for k, v in SETS.items() for a in ("--set", f"{k}={v}")]
 

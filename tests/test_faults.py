@@ -33,7 +33,7 @@ pytestmark = pytest.mark.slow
 
 STEPS = 61_440
 SETS = {"num_envs": 64, "disc_every": 10_240, "eval_every": 20_480, "eval_episodes": 16,
-        "disc.batch_size": 512, "bc.steps": 2_000}
+        "disc.batch_size": 512, "bc.steps": 500}
 CLI = (["--env", "pointmass", "--algo", "mm", "--steps", str(STEPS)]
        + [a for k, v in SETS.items() for a in ("--set", f"{k}={v}")] + ["--no-progress"])
 SUBPROCESS_TIMEOUT_S = 900

@@ -20,7 +20,7 @@ from cli_helpers import read_scalars
 
 # A small IRL problem: PPO on 64 pointmass envs, a discriminator update every 10k env steps.
 SMALL = {"num_envs": 64, "disc_every": 10_240, "eval_every": 20_480, "eval_episodes": 16,
-         "disc.batch_size": 512, "bc.steps": 2_000}
+         "disc.batch_size": 512, "bc.steps": 500}
 
 
 def small_config(algo="guitar", steps=200_000, **extra):
