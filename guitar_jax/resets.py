@@ -123,6 +123,11 @@ class Rollin:
             raise ValueError(f"roll-in actions '{self.actions}' are unknown; valid: {', '.join(ROLLIN_ACTIONS)} "
                              f"(Config.rollin_actions)")
 
+    @property
+    def by_mode(self):
+        """Whether the roll-in acts by the policy's mode: a bool, or a sweep member's bool array."""
+        return self.actions == "mode" if isinstance(self.actions, str) else self.actions
+
     def act(self, obs: jax.Array, key: jax.Array) -> jax.Array:
         """The roll-in's actions [N, act] at obs [N, obs]."""
         if not isinstance(self.actions, str):  # a sweep member's flag: both, then its choice

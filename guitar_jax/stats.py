@@ -47,7 +47,8 @@ def iqm_curve(scores, reps: int = BOOTSTRAP_REPS, seed: int = 0) -> tuple[np.nda
     if scores.shape[0] == 1:
         point = scores[0]
         return point, point.copy(), point.copy()
-    with warnings.catch_warnings(), _numpy_global_seed(seed):  # arch 7.2 deprecates the RandomState rliable 1.2 passes
+    # random_state is still passed (a later rliable may honour it); arch 7.2 warns that it is deprecated.
+    with warnings.catch_warnings(), _numpy_global_seed(seed):
         warnings.simplefilter("ignore", FutureWarning)
         points, intervals = rly.get_interval_estimates({"run": scores}, per_point, reps=reps,
                                                        random_state=np.random.RandomState(seed))

@@ -143,8 +143,7 @@ def make_sweep(cfg, env, expert, reset_buffers: list, alphas: list) -> Sweep:
     alpha = jnp.asarray([a if b is not None else 0.0 for b, a in zip(reset_buffers, alphas)], jnp.float32)
     own = [b if isinstance(b, Rollin) else rollin for b in reset_buffers]  # an MM member: the first's (unused)
     bc_params = None if rollin is None else jax.tree.map(lambda *xs: jnp.stack(xs), *[r.params for r in own])
-    bc_mode = None if rollin is None else jnp.asarray(
-        [r.actions == "mode" if isinstance(r.actions, str) else r.actions for r in own], bool)
+    bc_mode = None if rollin is None else jnp.asarray([r.by_mode for r in own], bool)
     template = loop.make(cfg, env, expert)  # sizes and the network: they do not depend on the resets
     members = len(reset_buffers)
 
