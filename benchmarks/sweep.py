@@ -71,7 +71,7 @@ def build(cfg, env, expert, buffer, learners: int, devices) -> dict:
     sweep = gj.irl.make_sweep(cfg, env, expert, resets, alphas)
     t0 = time.perf_counter()
     states = gj.irl.init_sharded(sweep, jax.random.split(jax.random.key(0), learners), devices)
-    step = jax.jit(sweep.step, donate_argnums=0).lower(states).compile()
+    step = gj.irl.jit_sharded(sweep.step, devices, donate_argnums=0).lower(states).compile()
     return {"step": step, "states": states, "compile_s": time.perf_counter() - t0, "sweep": sweep,
             "env_steps": sweep.env_steps_per_iteration}
 

@@ -351,7 +351,8 @@ def _train_learners(base, learners, runs, run_dir, k_init, k_eval, t_start, time
     per_eval, n_evals, per_period = _schedule(base, sweep.env_steps_per_iteration, sweep.iterations)
     devices = jax.devices() if sweep.members % len(jax.devices()) == 0 else jax.devices()[:1]
     states = sweep_lib.init_sharded(sweep, members.keys, devices)
-    chunk = jax.jit(lambda s: jax.lax.scan(lambda c, _: sweep.step(c), s, None, length=per_eval))
+    chunk = sweep_lib.jit_sharded(lambda s: jax.lax.scan(lambda c, _: sweep.step(c), s, None, length=per_eval),
+                                  devices, metrics_axis=1)
     evaluator = jax.jit(jax.vmap(make_evaluator(first.env, sweep.network, base.eval_episodes)))
     rows = {a: [i for i, (name, _) in enumerate(members.labels) if name == a] for a in learners}
     logs = {}

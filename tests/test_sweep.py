@@ -105,11 +105,13 @@ def swept(cfg, env, expert, distributions, keys, iterations, devices=None):
     members = gj.irl.sweep.grid(distributions, keys)
     sweep = gj.irl.make_sweep(cfg, env, expert, members.resets, members.alphas)
     states = gj.irl.init_sharded(sweep, members.keys, devices)
-    step, out = jax.jit(sweep.step), []
+    step, out = gj.irl.jit_sharded(sweep.step, devices), []
     for _ in range(iterations):
         states, metrics = step(states)
         out.append(metrics)
-    spread = len(states.alpha.sharding.device_set)  # devices the members' states live on after the steps
+    # devices the members' states live on after the steps, and the step's compiles (one: its outputs
+    # keep the inputs' layout, so the second call finds the first's executable)
+    spread = (len(states.alpha.sharding.device_set), step._cache_size())
     return members.labels, jax.device_get(jax.tree.map(lambda *xs: jnp.stack(xs), *out)), spread
 
 
@@ -170,7 +172,8 @@ for algo, resets in (("mm", None), ("guitar", dists["guitar"][0])):
 # shard_sweep (device_put, one host) lays states out as init_sharded does, and refuses an uneven split.
 members = gj.irl.sweep.grid(dists, keys)
 sweep = gj.irl.make_sweep(cfg, env, expert, members.resets, members.alphas)
-moved = gj.irl.shard_sweep(jax.jit(sweep.init)(members.keys), jax.devices()[:2])
+one_device = gj.irl.sweep.sweep_sharding(jax.devices()[:1])  # init_sharded's program on one device: from the cache
+moved = gj.irl.shard_sweep(jax.jit(sweep.init, out_shardings=one_device)(members.keys), jax.devices()[:2])
 born = gj.irl.init_sharded(sweep, members.keys, jax.devices()[:2])
 raw = lambda x: jax.random.key_data(x) if jax.numpy.issubdtype(x.dtype, jax.dtypes.prng_key) else x
 out["shard_sweep_same"] = all(a.sharding == b.sharding and np.array_equal(raw(a), raw(b))
@@ -200,7 +203,7 @@ def test_each_member_equals_its_run_alone_on_one_device_and_on_two():
                           text=True, timeout=1800)
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout.split("RESULT", 1)[1])
-    assert out["devices"] == 2 and out["one_spread"] == 1 and out["two_spread"] == 2
+    assert out["devices"] == 2 and out["one_spread"] == [1, 1] and out["two_spread"] == [2, 1]
     assert out["shard_sweep_same"] and "cannot be split evenly over 2 devices" in out["uneven"]
     labels = [tuple(m) for m in out["labels"]]
     assert labels == [("mm", 0), ("mm", 1), ("guitar", 0), ("guitar", 1)]

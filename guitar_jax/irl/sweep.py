@@ -8,8 +8,9 @@ inside the traced function and vmaps it over the members; one compiled program r
     members = gj.irl.sweep.grid({"mm": (None, 0.0), "guitar": (offline_buffer, cfg.alpha)},
                                 jax.random.split(key, 5))          # 2 algorithms x 5 seeds
     sweep = gj.irl.make_sweep(cfg, env, expert, members.resets, members.alphas)
-    states = gj.irl.sweep.init_sharded(sweep, members.keys)     # sweep axis over jax.devices()
-    states, metrics = jax.jit(sweep.step)(states)               # metrics [10]; members.labels names them
+    states = gj.irl.init_sharded(sweep, members.keys)           # sweep axis over jax.devices()
+    step = gj.irl.jit_sharded(sweep.step)                       # jax.jit, outputs kept in that layout
+    states, metrics = step(states)                              # metrics [10]; members.labels names them
 
 A member equals the same (reset distribution, seed) run alone by `irl.make` (vmapped over seeds,
 auto_reset "chunks"), up to float32 reassociation (tests/test_sweep.py). A member without a
@@ -26,7 +27,7 @@ Several hosts: call `jax.distributed.initialize()` first on every host (it takes
 address, process count and id, or reads them from the cluster's environment), then run the same
 program everywhere. `jax.devices()` is then every host's devices, `init_sharded` (a jit with
 out_shardings) gives each host the rows of its own devices without any host holding the whole
-sweep, and the jitted step runs unchanged; read metrics with
+sweep, and the jitted step runs unchanged (`jit_sharded` keeps its outputs in that layout); read metrics with
 `jax.experimental.multihost_utils.process_allgather`. `shard_sweep` (device_put) suits one host only.
 """
 
@@ -185,6 +186,17 @@ def init_sharded(sweep: Sweep, keys: jax.Array, devices=None) -> SweepState:
     sharding = sweep_sharding(devices)
     _check_divides(sweep.members, sharding)
     return jax.jit(sweep.init, out_shardings=sharding)(keys)
+
+
+def jit_sharded(fn: Callable, devices=None, metrics_axis: int = 0, **jit_kw) -> Callable:
+    """jax.jit(fn) for fn(states) -> (states, metrics) of a sweep laid out by init_sharded over
+    `devices`, its outputs pinned to that layout: states split along M, metrics along their axis
+    `metrics_axis` (0 for sweep.step's [M]; 1 for a scan of it, [steps, M]). Unpinned, XLA
+    replicates the outputs it can (constants, empty arrays), and the next call, handed those
+    shardings, compiles the step a second time (seen on 2 devices: 45 s, then 53 s)."""
+    sharding = sweep_sharding(devices)
+    metrics = NamedSharding(sharding.mesh, PartitionSpec(*([None] * metrics_axis), AXIS))
+    return jax.jit(fn, out_shardings=(sharding, metrics), **jit_kw)
 
 
 def shard_sweep(states, devices=None):
