@@ -172,8 +172,8 @@ for algo, resets in (("mm", None), ("guitar", dists["guitar"][0])):
 # shard_sweep (device_put, one host) lays states out as init_sharded does, and refuses an uneven split.
 members = gj.irl.sweep.grid(dists, keys)
 sweep = gj.irl.make_sweep(cfg, env, expert, members.resets, members.alphas)
-one_device = gj.irl.sweep.sweep_sharding(jax.devices()[:1])  # init_sharded's program on one device: from the cache
-moved = gj.irl.shard_sweep(jax.jit(sweep.init, out_shardings=one_device)(members.keys), jax.devices()[:2])
+# born on one device as above (that program comes from the cache), then moved to two
+moved = gj.irl.shard_sweep(gj.irl.init_sharded(sweep, members.keys, jax.devices()[:1]), jax.devices()[:2])
 born = gj.irl.init_sharded(sweep, members.keys, jax.devices()[:2])
 raw = lambda x: jax.random.key_data(x) if jax.numpy.issubdtype(x.dtype, jax.dtypes.prng_key) else x
 out["shard_sweep_same"] = all(a.sharding == b.sharding and np.array_equal(raw(a), raw(b))
